@@ -87,7 +87,7 @@ def density(quick: bool) -> dict:
     the product's sub-pixel crystals."""
     lenses = (400.0,) if quick else (150.0, 400.0, 1200.0)
     out = {f"resolved_{lens:g}mm": _density_resolved(quick, lens) for lens in lenses}
-    out["sub_pixel"] = _density_sub_pixel(quick)
+    out["product"] = _density_product(quick)
     return out
 
 
@@ -144,36 +144,94 @@ def _density_resolved(quick: bool, lens: float) -> dict:
     return resolved
 
 
-def _density_sub_pixel(quick: bool) -> dict:
-    """The product's crystal size (4 mm) seen from 2 m and 16 m: bright pixels (above a tenth
-    of an aligned facet's radiance) and glint energy per m^2 of the beauty render."""
+EMPIRICAL_GLINTS = {"base_color": (0.0, 0.0, 0.0), "relief_strength": 0.0, "prism_share": 0.0}
+PRODUCT_MODES = {  # settings, glint angle (deg): 4 in the thesis mode for more sparkles to count
+    "empirical": (EMPIRICAL_GLINTS, 4.0),
+    "physical": (GLINT_ONLY, 2.0),
+}
+
+
+def _density_product(quick: bool) -> dict:
+    """The product's crystals (60,000 per m^2, 4 mm) seen from d and 8 d in both modes, with
+    the crystal level of detail (core.lod) and without: sparkling crystals per m^2 counted by
+    their ids (point-sampled "crystal" debug renders; at d the crystals are 2.5 pixels, at 8 d
+    0.31 pixels unless merged), and the glint energy and the sampling flicker (two seeds, 4
+    samples) of the beauty render at 8 d."""
     import snowlab
 
     from snow_addon.blender import shader
 
-    size, samples = (64, 4) if quick else (128, 16)
-    d, lens, crystals_per_m2 = 2.0, 50.0, 60000.0
-    scene = snowlab.reset()
-    _, mat = snowlab.plane(scene, 1.2 * _footprint(8 * d, lens))
-    shader.set_params(mat, {**GLINT_ONLY, "crystal_density": crystals_per_m2})
+    size, tiles = (128, 2) if quick else (512, 8)  # the 8 d frame; d: tiles^2 frames of it
+    d, crystals_per_m2, crystal_px = 2.0, 60000.0, 2.5
+    pixel_d = crystals_per_m2**-0.5 / crystal_px
+    lens = 36.0 / (size * pixel_d / d)  # the d frame is size pixels of pixel_d
+    width = size * pixel_d  # ground (m) one frame covers at d; the 8 d frame covers 8 of them
     light = snowlab.direction(*SUN)
-    snowlab.sun(scene, light, materials=[mat])
-    snowlab.uniform_world(scene, strength=0.0)
-    bright = 0.1 * peak_radiance((0.0, 0.0, 1.0), light, 0.9, math.radians(2.0))
-    out = {"crystal_density": crystals_per_m2, "bright_threshold": round(bright, 4)}
-    for label, distance in (("d", d), ("8d", 8 * d)):
-        snowlab.look_at(scene, (0.0, 0.0, distance), (0.0, 0.0, 0.0), lens=lens)
-        image = snowlab.render(scene, (size, size), samples)[..., 0]
-        area = _footprint(distance, lens) ** 2
-        pixel = _footprint(distance, lens) / size
-        out[f"crystal_px_{label}"] = round(crystals_per_m2**-0.5 / pixel, 3)
-        out[f"bright_px_per_m2_{label}"] = round(float((image > bright).sum()) / area, 2)
-        out[f"energy_{label}"] = round(float(image.mean()), 6)
-        out[f"energy_2sigma_{label}"] = round(float(2 * image.std() / math.sqrt(image.size)), 6)
-    out["bright_ratio"] = round(
-        out["bright_px_per_m2_8d"] / max(out["bright_px_per_m2_d"], 1e-9), 4
-    )
-    out["energy_ratio"] = round(out["energy_8d"] / max(out["energy_d"], 1e-12), 4)
+    out = {
+        "crystals_per_m2": crystals_per_m2,
+        "crystal_px_d": crystal_px,
+        "lens_mm": round(lens, 2),
+    }
+    for mode, (settings, glint_deg) in PRODUCT_MODES.items():
+        scene = snowlab.reset()
+        _, mat = snowlab.plane(scene, 1.2 * 8 * width)
+        values = {
+            **settings,
+            "crystal_density": crystals_per_m2,
+            "glint_angle": math.radians(glint_deg),
+        }
+        shader.set_params(mat, values)
+        snowlab.sun(scene, light, materials=[mat])
+        snowlab.uniform_world(scene, strength=0.0)
+        near = set()
+        for i in range(tiles):
+            for j in range(tiles):
+                x, y = (np.array((i, j)) - (tiles - 1) / 2.0) * width
+                snowlab.look_at(scene, (x, y, d), (x, y, 0.0), lens=lens)
+                near |= sparkling(
+                    crystals(snowlab.debug(scene, mat, "crystal", (size, size)), False)
+                )
+        level_d = float(snowlab.debug(scene, mat, "level", (size, size))[..., 0].max())
+        snowlab.look_at(scene, (0.0, 0.0, 8 * d), (0.0, 0.0, 0.0), lens=lens)
+        half = size * tiles // 16
+        middle = slice(size // 2 - half, size // 2 + half)
+        area = (tiles * width) ** 2
+        row = {
+            "glint_angle_deg": glint_deg,
+            "sparkles_d": len(near),
+            "per_m2_d": round(len(near) / area, 2),
+        }
+        beauty = {}
+        for label, lod in (("no_lod", 0.0), ("lod", 1.0)):  # ends with the level of detail on
+            shader.set_params(mat, {"crystal_lod": lod})
+            far = sparkling(
+                crystals(snowlab.debug(scene, mat, "crystal", (size, size))[middle, middle], False)
+            )
+            row[f"sparkles_8d_{label}"] = len(far)
+            row[f"ratio_{label}"] = round(len(far) / max(len(near), 1), 4)
+            seeds = [
+                snowlab.render(scene, (size, size), 4, seed=s)[middle, middle, 0] for s in (0, 1)
+            ]
+            beauty[label] = seeds
+            row[f"flicker_{label}"] = round(
+                float(np.sqrt(np.mean((seeds[0] - seeds[1]) ** 2)) / max(np.mean(seeds), 1e-12)), 4
+            )
+        row["mean_level_8d"] = round(
+            float(snowlab.debug(scene, mat, "level", (size, size))[middle, middle, 0].mean()), 3
+        )
+        row["max_level_d"] = level_d
+        row["ratio_2sigma"] = round(
+            2 * math.sqrt(1 / max(len(near), 1) + 1 / max(row["sparkles_8d_lod"], 1)), 4
+        )
+        on, off = (np.concatenate([a.ravel() for a in beauty[k]]) for k in ("lod", "no_lod"))
+        row["energy_lod_over_no_lod"] = round(float(on.mean() / max(off.mean(), 1e-12)), 4)
+        row["energy_2sigma"] = round(
+            float(
+                2 * math.hypot(on.std() / on.mean(), off.std() / off.mean()) / math.sqrt(on.size)
+            ),
+            4,
+        )
+        out[mode] = row
     return out
 
 
@@ -205,7 +263,7 @@ def stability(quick: bool) -> dict:
     out = {}
     for mode, settings in (
         ("physical", GLINT_ONLY),
-        ("empirical", {"base_color": (0.0, 0.0, 0.0), "relief_strength": 0.0, "prism_share": 0.0}),
+        ("empirical", EMPIRICAL_GLINTS),
     ):
         scene = snowlab.reset()
         _, mat = snowlab.plane(scene, 2.0)

@@ -307,7 +307,8 @@ def file_snow_materials() -> list:
 
 
 def bind_sun(scene, materials, elevation: float | None, azimuth: float | None):
-    """Bind the snow materials to the scene's sun (the bound one, any sun lamp, or a new one)."""
+    """Bind the snow materials to the scene's sun (the bound one, any sun lamp, or a new one)
+    and to its camera."""
     from mathutils import Matrix
 
     from snow_addon.blender import drivers
@@ -328,6 +329,7 @@ def bind_sun(scene, materials, elevation: float | None, azimuth: float | None):
         sun.matrix_world = Matrix.Translation(sun.matrix_world.translation) @ rotation
     for material in materials:
         drivers.bind_sun(material, sun)
+        drivers.bind_camera(material, scene)  # the crystal level of detail of this render
     return sun
 
 

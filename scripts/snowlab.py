@@ -21,7 +21,7 @@ if ROOT not in sys.path:
 import bpy  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
-from snow_addon.blender import compat, mesh, shader  # noqa: E402
+from snow_addon.blender import compat, drivers, mesh, shader  # noqa: E402
 from snow_addon.blender import scene as snow_scene  # noqa: E402
 from snow_addon.core import surface, terrain  # noqa: E402
 
@@ -37,11 +37,7 @@ def snow_object(scene, vertices, triangles, name="Snow", curvature=surface.DEFAU
     Snow material (created on first use); returns (object, material)."""
     me = mesh.new_mesh(name, vertices, triangles, terrain.planar_uv(vertices))
     mesh.write_attributes(me, surface.snow_attributes(vertices, triangles, curvature))
-    material = shader.ensure_material()
-    me.materials.append(material)
-    obj = bpy.data.objects.new(name, me)
-    scene.collection.objects.link(obj)
-    return obj, material
+    return _linked(scene, name, me)
 
 
 def plane(scene, size=2.0, name="Plane"):
@@ -63,7 +59,14 @@ def plane(scene, size=2.0, name="Plane"):
             "snow_relative_height": zeros,
         },
     )
+    return _linked(scene, name, me)
+
+
+def _linked(scene, name, me):
+    """A new object of mesh ``me`` in ``scene`` with the Snow material, its pixel footprint
+    driven by the scene camera; returns (object, material)."""
     material = shader.ensure_material()
+    drivers.bind_camera(material, scene)
     me.materials.append(material)
     obj = bpy.data.objects.new(name, me)
     scene.collection.objects.link(obj)

@@ -310,6 +310,7 @@ class SNOW_OT_add_surface(bpy.types.Operator, AddObjectHelper):
             properties.copy_surface(self, obj.snow.surface)
             if context.scene.snow.sun is not None:
                 properties.bind_sun_everywhere(context.scene.snow.sun)
+            properties.bind_cameras(context.scene)
             step(2)
         self.report({"INFO"}, f"Added '{obj.name}': {len(me.vertices)} vertices")
         return {"FINISHED"}
@@ -378,6 +379,7 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                     done += 1
             if scene.snow.sun is not None:
                 properties.bind_sun_everywhere(scene.snow.sun)
+            properties.bind_cameras(scene)
         self.report({"INFO"}, f"Snow applied to {done} object(s)")
         _report_lines(self, skipped, notes)
         return {"FINISHED"}

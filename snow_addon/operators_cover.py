@@ -187,6 +187,7 @@ class SNOW_OT_add_cover(bpy.types.Operator):
             properties.copy_surface(scene.snow.surface, obj.snow.surface)
         if scene.snow.sun is not None:
             properties.bind_sun_everywhere(scene.snow.sun)
+        properties.bind_cameras(scene)
         made = ", ".join(f"'{o.name}' ({len(o.data.vertices):,} vertices)" for o in result.created)
         replaced = f", replacing {len(result.removed)}" if result.removed else ""
         self.report({"INFO"}, f"Snow cover: {made}{replaced}")

@@ -377,6 +377,15 @@ def bind_sun_everywhere(sun: bpy.types.Object | None) -> int:
     return len(materials)
 
 
+def bind_cameras(scene: bpy.types.Scene) -> int:
+    """Drive the pixel footprint (crystal level of detail) of every snow material that no scene
+    drives yet from ``scene``'s camera and resolution. Returns how many were bound."""
+    unbound = [m for m in snow_materials() if drivers.bound_camera_scene(m) is None]
+    for material in unbound:
+        drivers.bind_camera(material, scene)
+    return len(unbound)
+
+
 def _is_sun(self, obj) -> bool:
     return obj.type == "LIGHT" and obj.data.type == "SUN"
 
@@ -505,6 +514,9 @@ def upgrade_on_load(_filepath=None) -> None:
         shader.ensure_group()
     except (TypeError, ValueError) as exc:
         print(f"Snow: '{group.name}' not upgraded: {exc}")
+        return
+    if bpy.context.scene is not None:  # older files: the new pixel footprint follows a camera
+        bind_cameras(bpy.context.scene)
 
 
 def _is_ours(handler) -> bool:

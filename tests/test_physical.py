@@ -184,14 +184,17 @@ def test_switching_the_mode_is_a_mix_not_a_relink(blank):
 
 def test_physical_snow_is_lambertian_snow_under_fresnel_facets(blank):
     """Flat snow, no crystal tilted: radiance = (1 - F G2) albedo E cos / pi (Burley keeps the
-    albedo; the facets take F(V.N) G2 of the light and reflect it away from this camera)."""
+    albedo; the facets take F(V.H) G2 of the light, H the sun's half vector, and reflect it
+    away from this camera)."""
     from render_helpers import render
 
     albedo = (0.9, 0.6, 0.3)
-    _, v, light = _scene(blank, {"snow_albedo": albedo, "crystal_keep": 0.0, "prism_share": 0.0})
+    flat = {"snow_albedo": albedo, "crystal_keep": 0.0, "prism_share": 0.0, "crystal_lod": 0.0}
+    _, v, light = _scene(blank, flat)  # no merged crystals: their wider lobes would reach V
     got = render(blank, size=(16, 16), samples=16)[..., :3].reshape(-1, 3).mean(axis=0)
     alpha = params.BY_KEY["facet_roughness"].default ** 2
-    facets = physical.fresnel(v[2], physical.ICE_IOR) * physical.smith_g2(v[2], light[2], alpha)
+    half = (v + light) / np.linalg.norm(v + light)
+    facets = physical.fresnel(v @ half, physical.ICE_IOR) * physical.smith_g2(v[2], light[2], alpha)
     want = (1.0 - facets) * np.array(albedo) * light[2] / math.pi
     assert got == pytest.approx(want, rel=0.02)
 

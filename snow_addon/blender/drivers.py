@@ -1,4 +1,5 @@
-"""Bind the shader's "Sun Direction" to a sun object with simple-expression drivers.
+"""Bind the shader's "Sun Direction" to a sun object and its "Pixel Footprint" to the scene's
+camera and resolution, with simple-expression drivers.
 
 Simple expressions need no Python at render time, so a saved .blend renders the same without
 the add-on (on a farm) and follows an animated sun. The sun shines along its local -Z, so the
@@ -48,9 +49,65 @@ def unbind_sun(material: bpy.types.Material) -> None:
 
 def bound_sun(material: bpy.types.Material) -> bpy.types.Object | None:
     """The object driving the material's sun direction, or None."""
+    return _driver_source(material, "Sun Direction")
+
+
+def _driver_source(material: bpy.types.Material, socket: str) -> bpy.types.ID | None:
+    """The ID the first driver of the group node's input ``socket`` reads, or None."""
     anim = material.node_tree.animation_data
-    path = shader.group_node(material).inputs["Sun Direction"].path_from_id("default_value")
+    path = shader.group_node(material).inputs[socket].path_from_id("default_value")
     for fcurve in anim.drivers if anim else ():
         if fcurve.data_path == path and fcurve.driver.variables:
             return fcurve.driver.variables[0].targets[0].id
     return None
+
+
+#: Pixels across the sensor's fitted side, and that side in mm: sensor_fit AUTO (0) fits the
+#: larger of the two, HORIZONTAL (1) the width, VERTICAL (2) the height.
+_FIT_PIXELS = "((ry if fit == 2 else (rx if fit == 1 else max(rx, ry))) * pct / 100)"
+_FIT_SENSOR = "(sh if fit == 2 else sw)"
+FOOTPRINT_EXPRESSIONS = (  # camera type 1 is orthographic
+    f"0 if kind == 1 else {_FIT_SENSOR} / lens / {_FIT_PIXELS}",
+    f"ortho / {_FIT_PIXELS} if kind == 1 else 0",
+)
+_CAMERA_VARIABLES = {
+    "kind": "camera.data.type",
+    "fit": "camera.data.sensor_fit",
+    "sw": "camera.data.sensor_width",
+    "sh": "camera.data.sensor_height",
+    "lens": "camera.data.lens",
+    "ortho": "camera.data.ortho_scale",
+    "rx": "render.resolution_x",
+    "ry": "render.resolution_y",
+    "pct": "render.resolution_percentage",
+}
+
+
+def bind_camera(material: bpy.types.Material, scene: bpy.types.Scene) -> None:
+    """Drive the material's pixel footprint (crystal level of detail) from ``scene``'s active
+    camera and render resolution, whichever camera is active when it renders."""
+    socket = shader.group_node(material).inputs["Pixel Footprint"]
+    unbind_camera(material)
+    for index, expression in enumerate(FOOTPRINT_EXPRESSIONS):
+        driver = socket.driver_add("default_value", index).driver
+        driver.type = "SCRIPTED"
+        for name, path in _CAMERA_VARIABLES.items():
+            var = driver.variables.new()
+            var.name = name
+            var.type = "SINGLE_PROP"
+            var.targets[0].id_type = "SCENE"
+            var.targets[0].id = scene
+            var.targets[0].data_path = path
+        driver.expression = expression
+
+
+def unbind_camera(material: bpy.types.Material) -> None:
+    """Remove the pixel-footprint drivers (the last value stays)."""
+    socket = shader.group_node(material).inputs["Pixel Footprint"]
+    for index in range(2):
+        socket.driver_remove("default_value", index)
+
+
+def bound_camera_scene(material: bpy.types.Material) -> bpy.types.Scene | None:
+    """The scene whose camera drives the material's pixel footprint, or None."""
+    return _driver_source(material, "Pixel Footprint")

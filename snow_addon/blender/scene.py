@@ -181,6 +181,7 @@ def default_scene(
     ensure_sky(scene)
     ensure_camera(scene)
     drivers.bind_sun(obj.active_material, sun)
+    drivers.bind_camera(obj.active_material, scene)
     return obj
 
 

@@ -34,7 +34,7 @@ import math
 
 import bpy
 
-from ..core import params, physical
+from ..core import lod, params, physical
 from . import compat
 
 GROUP_NAME = "Snow Illumination"
@@ -42,9 +42,11 @@ MATERIAL_NAME = "Snow"
 NODE_NAME = "Snow Illumination"  # the group node inside the material
 GLINT_AOV = "snow_glint"
 #: Bump when the graph changes; older groups in a file are rebuilt in place on load/ensure.
-SHADER_REV = 4
+SHADER_REV = 5
 REV_KEY = "snow_rev"
 MATERIAL_TAG = "snow_material"  # custom property on our materials: the name they were made for
+LEVEL_OFFSET = 1.0e6  # a crystal's cell of level s hashes as cell + (0, 0, s * LEVEL_OFFSET)
+COIN_W = 13.37  # W of the 4D white noise that picks a coarse cell's level (other Ws: 1, 2, 7.31)
 
 #: Sockets beside the model parameters: (name, socket type, default, min, max, description).
 EXTRA_INPUTS = (
@@ -55,6 +57,15 @@ EXTRA_INPUTS = (
         -1.0,
         1.0,
         "Unit vector towards the sun, world space (driven by the sun object)",
+    ),
+    (
+        "Pixel Footprint",
+        "NodeSocketVector",
+        (36.0 / 50.0 / 1920.0, 0.0, 0.0),
+        0.0,
+        1.0,
+        "Width of a pixel: X metres per metre of view distance (perspective), plus Y metres "
+        "(orthographic); driven by the scene camera and resolution (crystal level of detail)",
     ),
     (
         "Crystal Source",
@@ -69,9 +80,9 @@ EXTRA_INPUTS = (
         "NodeSocketFloat",
         0.0,
         0.0,
-        6.0,
+        7.0,
         "Emit one term instead of shading: 1 (k+1)/2, 2 I_is, 3 I_ss, 4 glint mask, "
-        "5 (1+V.L)/2, 6 crystal (mask, cell random, cell random)",
+        "5 (1+V.L)/2, 6 crystal (mask, cell random, cell random), 7 crystal level of detail",
     ),
 )
 
@@ -434,7 +445,14 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
     metres = b.vmath(
         "MULTIPLY", tex.outputs["Object"], b.vmath("ABSOLUTE", scale.outputs["Vector"])
     )
-    cell = b.vmath("FLOOR", b.vmath("SCALE", metres, scale=b.math("SQRT", p["Crystal Density"])))
+    lattice = b.vmath("SCALE", metres, scale=b.math("SQRT", p["Crystal Density"]))
+    level = _crystal_level(b, p, lattice, n_world, v)
+    cell = b.vmath(
+        "MULTIPLY_ADD",
+        _vec(b, level),
+        (0.0, 0.0, LEVEL_OFFSET),
+        b.vmath("FLOOR", b.vmath("DIVIDE", lattice, _vec(b, b.math("POWER", 2.0, level)))),
+    )
     noise = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="3D")
     b.feed(noise.inputs["Vector"], cell)
     cuts = b.vmath("DOT_PRODUCT", b.vmath("ABSOLUTE", tex.outputs["Normal"]), (1.0, 1.0, 1.0))
@@ -464,7 +482,13 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
     b.section()
     half = b.vmath("NORMALIZE", b.vmath("ADD", v, light))
     direction = b.vmath("NORMALIZE", b.vlerp(v, half, p["Half-Vector Rule"]))
-    cos_cone = b.math("COSINE", p["Glint Angle"])
+    cone = b.math("MULTIPLY", p["Glint Angle"], b.math("POWER", 2.0, level))
+    cos_cone = b.math("COSINE", cone)
+    cone_scale = b.math(  # (1 - cos theta_0) / (1 - cos theta_s): the mean energy stays
+        "DIVIDE",
+        b.math("SUBTRACT", 1.0, b.math("COSINE", p["Glint Angle"])),
+        b.math("MAXIMUM", b.math("SUBTRACT", 1.0, cos_cone), 1e-12),
+    )
     weight = b.node("ShaderNodeMapRange", clamp=True)
     b.feed(weight.inputs["Value"], b.vmath("DOT_PRODUCT", crystal, direction))
     b.feed(weight.inputs["From Min"], cos_cone)
@@ -489,7 +513,11 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
     b.feed(hsv.inputs[1], p["Prism Saturation"])
     hsv.inputs[2].default_value = 1.0
     tint = b.vlerp((1.0, 1.0, 1.0), hsv.outputs["Color"], coloured)
-    glint = b.vmath("SCALE", tint, scale=b.math("MULTIPLY", mask, p["Glint Intensity"]))
+    glint = b.vmath(
+        "SCALE",
+        tint,
+        scale=b.math("MULTIPLY", mask, b.math("MULTIPLY", p["Glint Intensity"], cone_scale)),
+    )
     emission = b.node("ShaderNodeEmission")
     b.feed(emission.inputs["Color"], glint)
     emission.inputs["Strength"].default_value = 1.0
@@ -504,7 +532,11 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
     b.feed(randoms.inputs["Color"], extra.outputs["Color"])
     r_slope, r_incidence, r_wedge = randoms.outputs
     facet, facet_mask, facet_closure = _physical_facets(
-        b, p, bump.outputs["Normal"], v, light, half, sphere.outputs[0], r_slope, keep, sunward
+        b,
+        p,
+        (bump.outputs["Normal"], v, light, half),
+        (sphere.outputs[0], r_slope, keep, sunward),
+        level,
     )
     prism_colour, prism_weight, prism_closure = _physical_prisms(
         b,
@@ -517,7 +549,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
         sphere.outputs[0],
         prism_pick,
         sunward,
-        cos_cone,
+        (cos_cone, cone_scale),
     )
     physical_camera = b.node("ShaderNodeMixShader")
     b.feed(physical_camera.inputs["Fac"], prism_weight)
@@ -527,9 +559,15 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
 
     # -- AOV: the glint radiance of the mode in use (a constant mode folds the other away)
     b.section()
+    facet_peak = b.math("POWER", 4.0, b.math("MULTIPLY", level, -1.0))  # D_c(0) falls as 4^-s
     physical_glint = b.vmath(
         "SCALE",
-        b.vmath("MULTIPLY_ADD", prism_colour, _vec(b, prism_weight), _vec(b, facet_mask)),
+        b.vmath(
+            "MULTIPLY_ADD",
+            prism_colour,
+            _vec(b, prism_weight),
+            _vec(b, b.math("MULTIPLY", facet_mask, facet_peak)),
+        ),
         scale=p["Glint Intensity"],
     )
     aov_glint = b.node("ShaderNodeMix", data_type="RGBA", blend_type="MIX", clamp_factor=True)
@@ -549,6 +587,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
         (3.0, i_ss),
         (4.0, any_mask),
         (5.0, b.math("MULTIPLY_ADD", cos_vl, 0.5, 0.5)),
+        (7.0, level),
     ):
         term = b.math("MULTIPLY_ADD", b.equals(sel, index), value, term)
     crystal_id = b.node("ShaderNodeCombineXYZ")
@@ -585,6 +624,59 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
     b.feed(gout.inputs["Displacement"], disp.outputs["Displacement"])
 
 
+# -- crystal level of detail --------------------------------------------------------------
+
+
+def _crystal_level(b: _Builder, p, lattice, normal, v):
+    """The crystal's level of detail s (core.lod): 0 for crystals of at least "Crystal LOD"
+    pixels; farther, 2^s lattice cells merge. ``lattice``: the position in cell units."""
+    b.section()
+    distance = b.node("ShaderNodeCameraData").outputs["View Distance"]
+    per_metre = b.node("ShaderNodeSeparateXYZ")
+    b.feed(per_metre.inputs[0], p["Pixel Footprint"])
+    cos_view = b.math("MAXIMUM", b.math("ABSOLUTE", b.vmath("DOT_PRODUCT", normal, v)), 0.1)
+    width = b.math(
+        "DIVIDE",
+        b.math("MULTIPLY_ADD", per_metre.outputs["X"], distance, per_metre.outputs["Y"]),
+        b.math("SQRT", cos_view),
+    )
+    ratio = b.math(  # 2 pixels width / cell edge: merged crystals are at least "Crystal LOD" px
+        "MULTIPLY",
+        b.math("MULTIPLY", p["Crystal LOD"], b.math("MULTIPLY", width, 2.0)),
+        b.math("SQRT", p["Crystal Density"]),
+    )
+    alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
+    alpha_c0 = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
+    phys = b.math(
+        "LOGARITHM",
+        b.math(
+            "MAXIMUM",
+            b.math("DIVIDE", b.math("MULTIPLY", alpha, lod.FACET_SHARE_MAX), alpha_c0),
+            1.0,
+        ),
+        2.0,
+    )
+    emp = b.math(
+        "LOGARITHM", b.math("MAXIMUM", b.math("DIVIDE", lod.CONE_MAX, p["Glint Angle"]), 1.0), 2.0
+    )
+    top = b.math(
+        "MULTIPLY",
+        b.math("FLOOR", b.lerp(emp, phys, p["Physical Mode"])),
+        b.math("SUBTRACT", 1.0, p["Crystal Source"]),  # mesh facing vectors: no cells to merge
+    )
+    continuous = b.math("MINIMUM", b.math("LOGARITHM", b.math("MAXIMUM", ratio, 1.0), 2.0), top)
+    base = b.math("FLOOR", continuous)
+    coarse = b.vmath(
+        "FLOOR",
+        b.vmath("DIVIDE", lattice, _vec(b, b.math("POWER", 2.0, b.math("ADD", base, 1.0)))),
+    )
+    coin = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")
+    b.feed(coin.inputs["Vector"], coarse)
+    b.feed(coin.inputs["W"], b.math("ADD", base, COIN_W))
+    merged = b.math("LESS_THAN", coin.outputs["Value"], b.math("SUBTRACT", continuous, base))
+    return b.math("ADD", base, merged)
+
+
 # -- physical mode ------------------------------------------------------------------------
 
 
@@ -613,39 +705,62 @@ def _smith_lambda(b: _Builder, cos_n, alpha2):
     )
 
 
-def _physical_facets(b: _Builder, p, normal, v, light, half, sphere, r_slope, keep, sunward):
+def _physical_facets(b: _Builder, p, frame, crystal, level):
     """Ice facets: (facet normal, lobe mask in [0, 1], closure of the snow with its facets).
 
-    The facet of a kept crystal is tilted from ``normal`` towards the tangent direction of the
-    crystal's random unit vector by a GGX-distributed angle, tan theta = alpha sqrt(u / (1 - u))
-    (u the crystal's ``r_slope``); other crystals lie flat. Each facet reflects through a
-    Beckmann lobe (no long tails: a nearly flat crystal face) of alpha_c = tan(glint angle) /
-    sqrt(ln 2), so its half width at half maximum is the glint angle.
-    The facet glossy is weighted by F(V.m) t with t = G2(V, L) (V.m) / ((N.V)(m.N)): its mean
-    over many crystals is the smooth GGX lobe F D G2 E / (4 N.V) (bench_glints.py measures it).
+    ``frame`` is (normal, V, L, H), ``crystal`` (its random unit vector, its slope random u,
+    keep, sunward). The facet of a kept crystal is tilted from ``normal`` towards the tangent
+    direction of the crystal's random unit vector by a GGX-distributed angle, tan theta =
+    alpha_s sqrt(u / (1 - u)); other crystals lie flat. Each facet reflects through a Beckmann
+    lobe (no long tails: a nearly flat crystal face) of alpha_c = tan(glint angle) / sqrt(ln 2),
+    so its half width at half maximum is the glint angle; a crystal of level of detail s has
+    2^s alpha_c and alpha_s^2 = alpha^2 + alpha_c^2 - (2^s alpha_c)^2 (core.lod.facet_alphas).
+    The facet glossy is weighted by F(V.H) t with t = G2(V, L) (V.m)(H.m) / ((N.V)(H.N)): its
+    mean over many crystals is the smooth GGX lobe F D G2 E / (4 N.V) for facet lobes of any
+    width (E[D_c(H; m)(H.m)] over the facets is D(H)(H.N) by definition of the convolution;
+    bench_glints.py measures it).
     """
+    normal, v, light, half = frame
+    sphere, r_slope, keep, sunward = crystal
     b.section()
     alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
-    alpha_c = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
+    alpha_c0 = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
+    alpha_c = b.math("MULTIPLY", alpha_c0, b.math("POWER", 2.0, level))
     a2c = b.math("MULTIPLY", alpha_c, alpha_c)
+    alpha_s = b.math(
+        "SQRT",
+        b.math(
+            "MAXIMUM",
+            b.math(
+                "SUBTRACT",
+                b.math("MULTIPLY_ADD", alpha, alpha, b.math("MULTIPLY", alpha_c0, alpha_c0)),
+                a2c,
+            ),
+            0.0,
+        ),
+    )
     along = b.vmath("SCALE", normal, scale=b.vmath("DOT_PRODUCT", sphere, normal))
     tangent = b.vmath("NORMALIZE", b.vmath("SUBTRACT", sphere, along))
     u = b.math("MINIMUM", r_slope, 0.999999)
     tan_theta = b.math(
-        "MULTIPLY", alpha, b.math("SQRT", b.math("DIVIDE", u, b.math("SUBTRACT", 1.0, u)))
+        "MULTIPLY", alpha_s, b.math("SQRT", b.math("DIVIDE", u, b.math("SUBTRACT", 1.0, u)))
     )
     tilted = b.vmath("MULTIPLY_ADD", tangent, _vec(b, tan_theta), normal)
     facet = b.vmath("NORMALIZE", b.vlerp(normal, b.vmath("NORMALIZE", tilted), keep))
 
     b.section()
-    fresnel = b.node("ShaderNodeFresnel")
+    fresnel = b.node("ShaderNodeFresnel")  # F(V.H): the lobe's mirror normal for the sun is H
     b.feed(fresnel.inputs["IOR"], p["Ice IOR"])
-    b.feed(fresnel.inputs["Normal"], facet)
+    b.feed(fresnel.inputs["Normal"], half)
     alpha2 = b.math("MULTIPLY", alpha, alpha)
     cos_nv = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", normal, v), 1e-3)
     cos_nl = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", normal, light), 1e-3)
-    cos_mn = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", facet, normal), 1e-3)
-    cos_vm = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", v, facet), 0.0)
+    cos_hn = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", half, normal), 1e-3)
+    cos_vm = b.math(
+        "MULTIPLY",
+        b.math("MAXIMUM", b.vmath("DOT_PRODUCT", v, facet), 0.0),
+        b.math("MAXIMUM", b.vmath("DOT_PRODUCT", half, facet), 0.0),
+    )
     g2 = b.math(
         "DIVIDE",
         1.0,
@@ -655,7 +770,7 @@ def _physical_facets(b: _Builder, p, normal, v, light, half, sphere, r_slope, ke
             1.0,
         ),
     )
-    tint = b.math("DIVIDE", b.math("MULTIPLY", g2, cos_vm), b.math("MULTIPLY", cos_nv, cos_mn))
+    tint = b.math("DIVIDE", b.math("MULTIPLY", g2, cos_vm), b.math("MULTIPLY", cos_nv, cos_hn))
     weight = b.math("MULTIPLY", fresnel.outputs["Fac"], tint, clamp=True)
 
     b.section()
@@ -687,7 +802,7 @@ def _physical_facets(b: _Builder, p, normal, v, light, half, sphere, r_slope, ke
 
 
 def _physical_prisms(
-    b: _Builder, p, randoms, v, light, half, angle_vl, sphere, pick, sunward, cos_cone
+    b: _Builder, p, randoms, v, light, half, angle_vl, sphere, pick, sunward, cone
 ):
     """Prism sparkles: (colour, weight in [0, 1], mirror closure along H showing the sun).
 
@@ -697,7 +812,9 @@ def _physical_prisms(
     angle; the index that deviates by D at that incidence, n* (core.physical.prism_index),
     picks the colour from a ramp of the sun's spectrum spread by the dispersion of ice
     (core.physical.prism_ramp): no colour where no visible wavelength has that index.
+    ``cone`` is (cos of the crystal's glint cone, its radiance factor): core.lod.cone_scale.
     """
+    cos_cone, cone_scale = cone
     b.section()
     r_incidence, r_wedge = randoms
     is90 = b.math("LESS_THAN", r_wedge, p["Wedge 90 Share"])
@@ -752,7 +869,7 @@ def _physical_prisms(
             b.math("MULTIPLY", pick, align.outputs["Result"]),
             b.math("MULTIPLY", exits, sunward),
         ),
-        transmission,
+        b.math("MULTIPLY", transmission, cone_scale),
     )
     mirror = b.node("ShaderNodeBsdfGlossy", distribution="GGX")
     mirror.inputs["Roughness"].default_value = 0.0

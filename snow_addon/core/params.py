@@ -199,6 +199,18 @@ PARAMS: tuple[Param, ...] = (
         "Crystals per square metre of surface (independent of mesh resolution)",
     ),
     _f(
+        "crystal_lod",
+        "Crystal LOD",
+        "Glitter",
+        1.0,
+        0.0,
+        16.0,
+        (0.0, 4.0),
+        "Smallest crystal on screen, in pixels: farther crystals merge into larger ones with "
+        "the same sparkles per m^2 and energy, so distant snow neither flickers nor loses its "
+        "glitter (0: true size always)",
+    ),
+    _f(
         "crystal_keep",
         "Crystal Share",
         "Glitter",
@@ -370,7 +382,8 @@ PARAMS: tuple[Param, ...] = (
 
 #: Debug output selector values (socket "Debug Output"): emission of one term.
 #: "vl" emits (1 + V.L) / 2; "crystal" emits (glint mask, cell random 1, cell random 2): the
-#: randoms identify each crystal (scripts/bench_glints.py tracks sparkles by them).
+#: randoms identify each crystal (scripts/bench_glints.py tracks sparkles by them); "level"
+#: emits the crystal's level of detail (core.lod).
 DEBUG_TERMS: dict[str, int] = {
     "off": 0,
     "k": 1,
@@ -379,6 +392,7 @@ DEBUG_TERMS: dict[str, int] = {
     "glint": 4,
     "vl": 5,
     "crystal": 6,
+    "level": 7,
 }
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}

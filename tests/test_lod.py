@@ -1,0 +1,122 @@
+"""The crystal level of detail in Blender: the camera drivers, the shader's level against
+core.lod per pixel, sparkles per m^2 from d to 8 d, and the glint energy of merged crystals."""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "scripts"))
+
+import bench_glints  # noqa: E402
+import snowlab  # noqa: E402
+
+from snow_addon.blender import drivers, shader  # noqa: E402
+from snow_addon.core import lod, physical  # noqa: E402
+
+
+def _footprint(material):
+    bpy.context.view_layer.update()
+    return tuple(shader.group_node(material).inputs["Pixel Footprint"].default_value)
+
+
+def test_pixel_footprint_follows_the_camera_and_resolution(blank):
+    _, mat = snowlab.plane(blank, 2.0)
+    cam = snowlab.look_at(blank, (0.0, 0.0, 5.0), (0.0, 0.0, 0.0), lens=35.0)
+    blank.render.resolution_x, blank.render.resolution_y = 320, 180
+    blank.render.resolution_percentage = 50
+    assert drivers.bound_camera_scene(mat) == blank
+    assert _footprint(mat)[:2] == pytest.approx((36.0 / 35.0 / 160.0, 0.0), rel=1e-6)
+    cam.data.lens = 70.0  # a camera change reaches the shader without the add-on's code
+    assert _footprint(mat)[0] == pytest.approx(36.0 / 70.0 / 160.0, rel=1e-6)
+    cam.data.sensor_fit, cam.data.sensor_height = "VERTICAL", 24.0
+    assert _footprint(mat)[0] == pytest.approx(24.0 / 70.0 / 90.0, rel=1e-6)
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 3.0
+    assert _footprint(mat)[:2] == pytest.approx((0.0, 3.0 / 90.0), rel=1e-6)
+    drivers.unbind_camera(mat)
+    assert drivers.bound_camera_scene(mat) is None
+
+
+def test_shader_level_is_the_reference_per_pixel(blank):
+    """A camera looking down on a plane: every pixel's level is floor(l) or floor(l) + 1 of
+    core.lod at that pixel's distance and angle, and the share of the coarser one is frac(l)."""
+    density, height, lens, size = 60000.0, 0.235, 20.0, 96
+    _, mat = snowlab.plane(blank, 40.0)
+    shader.set_params(mat, {"crystal_density": density, "crystal_lod": 1.3})
+    snowlab.look_at(blank, (0.0, 0.0, height), (0.0, 0.0, 0.0), lens=lens)
+    got = snowlab.debug(blank, mat, "level", (size, size))[..., 0]
+    offsets = ((np.arange(size) + 0.5) / size - 0.5) * 36.0 / lens  # ray slope per pixel
+    sx, sy = np.meshgrid(offsets, offsets)
+    stretch = np.sqrt(1.0 + sx**2 + sy**2)
+    width = lod.footprint(height * stretch, 1.0 / stretch, 36.0 / lens / size)
+    top = lod.top_level(params_default("glint_angle"), params_default("facet_roughness"))
+    level = lod.level(width, density, 1.3, top)
+    assert 0.5 < level.min() and level.max() < top  # a frame of mixed levels, none clipped
+    base = np.floor(level)
+    assert np.all((got == base) | (got == base + 1))
+    coarse_cells = (height * 36.0 / lens) ** 2 * density / 4.0 ** (base.mean() + 1)
+    error = 3.0 * math.sqrt(0.25 / coarse_cells)
+    assert (got == base + 1).mean() == pytest.approx((level - base).mean(), abs=error)
+
+
+def params_default(key):
+    from snow_addon.core import params
+
+    return params.BY_KEY[key].default
+
+
+@pytest.mark.parametrize("mode", ["empirical", "physical"])
+def test_sparkles_per_square_metre_stay_from_d_to_8d(blank, mode):
+    """Crystals of 2.5 pixels at d (4 x 4 frames) and 0.31 pixels at 8 d (the middle quarter
+    of one frame): the same sparkling crystals per m^2 with the level of detail (within 15 %:
+    the +-10 % of the metric and the counting noise), a tenth without it."""
+    size, tiles, d = 320, 4, 2.0
+    density = 1e5 if mode == "physical" else 60000.0
+    pixel = density**-0.5 / 2.5
+    lens = 36.0 * d / (size * pixel)
+    settings = bench_glints.GLINT_ONLY if mode == "physical" else bench_glints.EMPIRICAL_GLINTS
+    glint = 2.0 if mode == "physical" else 6.0
+    _, mat = snowlab.plane(blank, 10 * size * pixel)
+    shader.set_params(
+        mat, {**settings, "crystal_density": density, "glint_angle": math.radians(glint)}
+    )
+    snowlab.sun(blank, snowlab.direction(*bench_glints.SUN), materials=[mat])
+    snowlab.uniform_world(blank, strength=0.0)
+    near = set()
+    for i in range(tiles):
+        for j in range(tiles):
+            x, y = (np.array((i, j)) - (tiles - 1) / 2.0) * size * pixel
+            snowlab.look_at(blank, (x, y, d), (x, y, 0.0), lens=lens)
+            tile = snowlab.debug(blank, mat, "crystal", (size, size))
+            near |= bench_glints.sparkling(bench_glints.crystals(tile, whole=False))
+    snowlab.look_at(blank, (0.0, 0.0, 8 * d), (0.0, 0.0, 0.0), lens=lens)
+    middle = slice(size // 2 - size * tiles // 16, size // 2 + size * tiles // 16)
+    far = {}
+    for lod_pixels in (0.0, 1.0):
+        shader.set_params(mat, {"crystal_lod": lod_pixels})
+        image = snowlab.debug(blank, mat, "crystal", (size, size))[middle, middle]
+        far[lod_pixels] = len(bench_glints.sparkling(bench_glints.crystals(image, whole=False)))
+    assert len(near) > 300
+    assert far[1.0] / len(near) == pytest.approx(1.0, abs=0.15)
+    assert far[0.0] / len(near) < 0.3
+
+
+def test_merged_crystals_keep_the_smooth_lobe_energy(blank):
+    """Physical glints of 0.5 mm crystals seen through 8 mm pixels (merged to level 2): the
+    mean radiance is the smooth GGX lobe of core.physical within 5 %."""
+    _, mat = snowlab.plane(blank, 4.0)
+    shader.set_params(mat, {**bench_glints.GLINT_ONLY, "crystal_density": 4e6})
+    view, light = snowlab.direction(60.0, 180.0), snowlab.direction(40.0, 0.0)
+    snowlab.sun(blank, light, materials=[mat])
+    snowlab.uniform_world(blank, strength=0.0)
+    snowlab.look_at(blank, 5.0 * view, (0.0, 0.0, 0.0), ortho_scale=1.0)
+    assert snowlab.debug(blank, mat, "level", (128, 128))[..., 0].min() == 2.0
+    glints = snowlab.render(blank, (128, 128), 64)[..., 0]
+    smooth = float(physical.specular_radiance((0, 0, 1), view, light, 0.9))
+    assert glints.mean() == pytest.approx(smooth, rel=0.05)

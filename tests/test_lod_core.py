@@ -1,0 +1,93 @@
+"""core.lod against independent truths: Monte Carlo means of the glint rules over many crystals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from snow_addon.core import lod, physical
+
+GLINT = math.radians(2.0)
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def test_level_keeps_crystals_at_least_the_set_pixels():
+    density = 60000.0
+    edge = density**-0.5
+    true_px = np.array([6.0, 3.0, 1.5, 0.75, 0.375, 0.1875])  # true crystals, in pixels
+    widths = edge / true_px  # pixel widths (m)
+    levels = lod.level(widths, density, 1.5, top=10)
+    assert levels[0] == 0.0 and np.all(np.diff(levels) >= 0) and levels[-1] > 3  # far: coarse
+    for low in (np.floor(levels), np.floor(levels) + 1):  # both levels a crystal can take
+        size_px = edge * np.exp2(low) / widths
+        assert np.all(size_px[levels > 0] >= 1.5 - 1e-9)
+    assert lod.level(widths, density, 0.0, top=10).max() == 0.0  # 0 pixels: off
+    assert lod.level(widths, density, 1.5, top=2).max() == 2.0  # stopped at the top level
+
+
+def test_footprint_of_a_pixel():
+    # 1 mm per metre at 4 m, seen at 60 degrees from the normal: 4 mm / sqrt(cos 60)
+    assert lod.footprint(4.0, 0.5, 1e-3) == pytest.approx(4e-3 / math.sqrt(0.5))
+    assert lod.footprint(4.0, 1.0, 0.0, constant=2e-3) == pytest.approx(2e-3)  # orthographic
+
+
+def test_top_levels_of_the_defaults():
+    assert lod.top_level(GLINT, 0.9, 0.0) == 3  # empirical: 2 deg x 2^3 = 16 deg <= 30 deg
+    assert lod.top_level(GLINT, 0.9, 1.0) == 2  # physical: 4 alpha_c <= 0.3 alpha
+    assert lod.top_level(GLINT, 0.3, 1.0) == 0  # smooth facets leave no room
+    assert lod.top_level(math.radians(20.0), 0.9, 0.0) == 0
+
+
+def test_chosen_level_splits_by_the_fraction():
+    rng = np.random.default_rng(3)
+    coins = rng.random(100_000)
+    chosen = lod.chosen_level(np.full(coins.shape, 1.3), coins)
+    assert set(np.unique(chosen)) == {1.0, 2.0}
+    assert (chosen == 2.0).mean() == pytest.approx(0.3, abs=0.01)
+
+
+@pytest.mark.parametrize("level", [0, 1, 2])
+def test_cone_scale_keeps_the_mean_glint_of_the_thesis_ramp(level):
+    """Facing vectors uniform on the hemisphere, the linear ramp in cos over the cone: the mean
+    glint of level s times cone_scale equals that of level 0 (Monte Carlo, 8M crystals)."""
+    rng = np.random.default_rng(level)
+    n = 8_000_000
+    cos_psi = rng.random(n)  # uniform on the hemisphere around the cone axis (the normal)
+
+    def mean_ramp(theta):
+        return np.clip((cos_psi - math.cos(theta)) / (1.0 - math.cos(theta)), 0, 1).mean()
+
+    wide = mean_ramp(float(lod.cone(GLINT * 4, level))) * float(lod.cone_scale(GLINT * 4, level))
+    assert wide == pytest.approx(mean_ramp(GLINT * 4), rel=0.04)
+    share = (cos_psi >= math.cos(float(lod.cone(GLINT * 4, level)))).mean()
+    assert share / (cos_psi >= math.cos(GLINT * 4)).mean() == pytest.approx(4.0**level, rel=0.05)
+
+
+@pytest.mark.parametrize("level", [0, 1, 2])
+def test_merged_facets_keep_the_mean_lobe(level):
+    """GGX facet tilts of alpha_s, each a Beckmann lobe of alpha_c,s: the mean lobe at H,
+    E[D_c(H; m)(H.m)], is the GGX lobe of the true crystals, D(H)(H.N), within 1 %."""
+    rng = np.random.default_rng(10 + level)
+    n = 2_000_000
+    alpha_s, alpha_c = lod.facet_alphas(GLINT, 0.9, level)
+    u, phi = rng.random(n), rng.random(n) * 2 * math.pi
+    tan = alpha_s * np.sqrt(u / (1 - u))
+    m = _unit(np.stack([tan * np.cos(phi), tan * np.sin(phi), np.ones(n)], axis=-1))
+    alpha_t = math.hypot(0.81, float(physical.facet_alpha(GLINT)))
+    for angle in (0.0, 15.0, 30.0):
+        h = np.array([math.sin(math.radians(angle)), 0.0, math.cos(math.radians(angle))])
+        cos_hm = m @ h
+        mean = np.mean(physical.beckmann_d(cos_hm, alpha_c) * np.maximum(cos_hm, 0.0))
+        assert mean == pytest.approx(float(physical.ggx_d(h[2], alpha_t)) * h[2], rel=0.01)
+    # the share of facets within the half width of H = N is D(N) pi tan^2: 4^s (alpha/alpha_s)^2
+    # times that of the true crystals
+    inside = np.arccos(np.clip(m[:, 2], -1, 1)) <= np.arctan(alpha_c * physical.FACET_HALF_WIDTH)
+    base = (
+        float(physical.ggx_d(1.0, alpha_s)) * math.pi * (alpha_c * physical.FACET_HALF_WIDTH) ** 2
+    )
+    assert inside.mean() == pytest.approx(base, rel=0.05)
