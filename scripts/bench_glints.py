@@ -3,8 +3,9 @@
     python scripts/bench_glints.py [--quick]      (or scripts/bench.py --only glints)
 
 1. density: glinting crystals per m^2 seen by a camera at distance d and at 8 d (crystals of
-   2.2 pixels at 8 d, counted by their ids, three lenses), and bright pixels and glint energy
-   per m^2 for the product's crystals, smaller than a pixel (the limit of point sampling);
+   2.2 pixels at 8 d, counted by their ids, three lenses), and for the product's 4 mm crystals
+   (0.31 pixels at 8 d) with the crystal level of detail (core.lod) and without: sparkles per
+   m^2, glint energy and the seed-to-seed flicker of the beauty render;
 2. stability: the same render twice, another sampling seed, a quarter-pixel camera shift (the
    set of sparkling crystals may change only by crystals the glint rule puts that close to
    its threshold);
