@@ -46,7 +46,7 @@ SHADER_REV = 5
 REV_KEY = "snow_rev"
 MATERIAL_TAG = "snow_material"  # custom property on our materials: the name they were made for
 LEVEL_OFFSET = 1.0e6  # a crystal's cell of level s hashes as cell + (0, 0, s * LEVEL_OFFSET)
-COIN_W = 13.37  # W of the 4D white noise that picks a coarse cell's level (other Ws: 1, 2, 7.31)
+COIN_W = 13.37  # W of the 4D white noise that splits or merges a coarse cell (others: 1, 2, 7.31)
 
 #: Sockets beside the model parameters: (name, socket type, default, min, max, description).
 EXTRA_INPUTS = (
@@ -326,11 +326,22 @@ class _Builder:
 
     def lerp(self, a, b, t):
         """a + t (b - a), floats."""
-        return self.math("MULTIPLY_ADD", self.math("SUBTRACT", b, a), t, a)
+        return self._mix("FLOAT", a, b, t)
 
     def vlerp(self, a, b, t):
         """a + t (b - a), vectors / colours."""
-        return self.vmath("MULTIPLY_ADD", self.vmath("SUBTRACT", b, a), _vec(self, t), a)
+        return self._mix("VECTOR", a, b, t)
+
+    def _mix(self, data_type, a, b, t):
+        """One unclamped Mix node (Cycles folds it away where t is a constant 0 or 1)."""
+        n = self.node("ShaderNodeMix", data_type=data_type, clamp_factor=False)
+        for name, value in (("Factor", t), ("A", a), ("B", b)):
+            self.feed(n.inputs[name], value)  # by name: the enabled socket of the data type
+        return n.outputs["Result"]
+
+    def square(self, a):
+        """a * a (a multiply: cheaper than Power)."""
+        return self.math("MULTIPLY", a, a)
 
     def equals(self, a, value):
         return self.math("COMPARE", a, value, 0.5)
@@ -372,7 +383,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
         "EXPONENT",
         b.math(
             "DIVIDE",
-            b.math("MULTIPLY", -1.0, b.math("POWER", b.math("SUBTRACT", k, p["Mu"]), 2.0)),
+            b.math("MULTIPLY", -1.0, b.square(b.math("SUBTRACT", k, p["Mu"]))),
             two_sigma,
         ),
     )
@@ -380,7 +391,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
         "EXPONENT",
         b.math("DIVIDE", b.math("MULTIPLY", -1.0, b.math("POWER", p["Mu"], 2.0)), two_sigma),
     )
-    quad = b.math("MULTIPLY", p["Epsilon"], b.math("POWER", b.math("DIVIDE", k, p["Mu"]), 2.0))
+    quad = b.math("MULTIPLY", p["Epsilon"], b.square(b.math("DIVIDE", k, p["Mu"])))
     curve = b.math("ADD", b.math("SUBTRACT", b.math("ADD", bell, 1.0), bell0), quad)
     absolute = b.lerp(1.0, b.math("MAXIMUM", curve, p["Floor"]), b.math("GREATER_THAN", k, 0.0))
     i_is = b.lerp(absolute, b.math("MAXIMUM", absolute, 1.0), p["Relative Suppression"])
@@ -397,10 +408,10 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
 
     # -- albedo and the always-on diffuse
     b.section()
-    lit = b.vmath("MULTIPLY", p["Base Color"], _vec(b, i_is))
-    blue = b.vmath("SUBTRACT", lit, b.vmath("MULTIPLY", p["Subsurface Color"], _vec(b, i_ss)))
+    lit = b.vmath("SCALE", p["Base Color"], scale=i_is)
+    blue = b.vmath("SUBTRACT", lit, b.vmath("SCALE", p["Subsurface Color"], scale=i_ss))
     height = b.math("MULTIPLY_ADD", attr("snow_relative_height"), p["Local Height"], 1.0)
-    albedo = b.vmath("MULTIPLY", b.vmath("MAXIMUM", blue, (0.0, 0.0, 0.0)), _vec(b, height))
+    albedo = b.vmath("SCALE", b.vmath("MAXIMUM", blue, (0.0, 0.0, 0.0)), scale=height)
     plain = b.node("ShaderNodeBsdfDiffuse")
     b.feed(plain.inputs["Color"], albedo)
     b.feed(plain.inputs["Roughness"], p["Rough Diffuse"])
@@ -446,12 +457,12 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
         "MULTIPLY", tex.outputs["Object"], b.vmath("ABSOLUTE", scale.outputs["Vector"])
     )
     lattice = b.vmath("SCALE", metres, scale=b.math("SQRT", p["Crystal Density"]))
-    level = _crystal_level(b, p, lattice, n_world, v)
+    level, shrink = _crystal_level(b, p, lattice, n_world, v)  # shrink 2^-s: cells, cones, lobes
     cell = b.vmath(
         "MULTIPLY_ADD",
         _vec(b, level),
         (0.0, 0.0, LEVEL_OFFSET),
-        b.vmath("FLOOR", b.vmath("DIVIDE", lattice, _vec(b, b.math("POWER", 2.0, level)))),
+        b.vmath("FLOOR", b.vmath("SCALE", lattice, scale=shrink)),
     )
     noise = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="3D")
     b.feed(noise.inputs["Vector"], cell)
@@ -482,7 +493,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
     b.section()
     half = b.vmath("NORMALIZE", b.vmath("ADD", v, light))
     direction = b.vmath("NORMALIZE", b.vlerp(v, half, p["Half-Vector Rule"]))
-    cone = b.math("MULTIPLY", p["Glint Angle"], b.math("POWER", 2.0, level))
+    cone = b.math("DIVIDE", p["Glint Angle"], shrink)
     cos_cone = b.math("COSINE", cone)
     cone_scale = b.math(  # (1 - cos theta_0) / (1 - cos theta_s): the mean energy stays
         "DIVIDE",
@@ -499,11 +510,11 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
 
     # -- prism colours when the V-L angle is in range
     b.section()
-    angle_vl = b.math("ARCCOSINE", cos_vl)
+    angle_vl = b.math("ARCCOSINE", cos_vl)  # the physical prisms' deviation
     in_range = b.math(
         "MULTIPLY",
-        b.math("GREATER_THAN", angle_vl, p["Prism Angle Min"]),
-        b.math("LESS_THAN", angle_vl, p["Prism Angle Max"]),
+        b.math("LESS_THAN", cos_vl, b.math("COSINE", p["Prism Angle Min"])),  # no arccos
+        b.math("GREATER_THAN", cos_vl, b.math("COSINE", p["Prism Angle Max"])),
     )
     prism_pick = b.math("LESS_THAN", u3, b.math("MULTIPLY", share, p["Prism Share"]))
     coloured = b.math("MULTIPLY", in_range, prism_pick)
@@ -536,7 +547,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
         p,
         (bump.outputs["Normal"], v, light, half),
         (sphere.outputs[0], r_slope, keep, sunward),
-        level,
+        shrink,
     )
     prism_colour, prism_weight, prism_closure = _physical_prisms(
         b,
@@ -559,7 +570,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
 
     # -- AOV: the glint radiance of the mode in use (a constant mode folds the other away)
     b.section()
-    facet_peak = b.math("POWER", 4.0, b.math("MULTIPLY", level, -1.0))  # D_c(0) falls as 4^-s
+    facet_peak = b.square(shrink)  # D_c(0) falls as 4^-s
     physical_glint = b.vmath(
         "SCALE",
         b.vmath(
@@ -628,8 +639,9 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
 
 
 def _crystal_level(b: _Builder, p, lattice, normal, v):
-    """The crystal's level of detail s (core.lod): 0 for crystals of at least "Crystal LOD"
-    pixels; farther, 2^s lattice cells merge. ``lattice``: the position in cell units."""
+    """The crystal's level of detail s (core.lod) and 2^-s: s is 0 for crystals of at least
+    "Crystal LOD" pixels; farther, 2^s x 2^s lattice cells merge. ``lattice``: the position in
+    cell units."""
     b.section()
     distance = b.node("ShaderNodeCameraData").outputs["View Distance"]
     per_metre = b.node("ShaderNodeSeparateXYZ")
@@ -640,11 +652,10 @@ def _crystal_level(b: _Builder, p, lattice, normal, v):
         b.math("MULTIPLY_ADD", per_metre.outputs["X"], distance, per_metre.outputs["Y"]),
         b.math("SQRT", cos_view),
     )
-    ratio = b.math(  # 2 pixels width / cell edge: merged crystals are at least "Crystal LOD" px
-        "MULTIPLY",
-        b.math("MULTIPLY", p["Crystal LOD"], b.math("MULTIPLY", width, 2.0)),
-        b.math("SQRT", p["Crystal Density"]),
+    per_width = b.math(  # 2 pixels / cell edge: merged crystals are at least "Crystal LOD" px
+        "MULTIPLY", b.math("MULTIPLY", p["Crystal LOD"], 2.0), b.math("SQRT", p["Crystal Density"])
     )
+    ratio = b.math("MULTIPLY", width, per_width)  # constants folded: one node per pixel
     alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
     alpha_c0 = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
     phys = b.math(
@@ -666,15 +677,14 @@ def _crystal_level(b: _Builder, p, lattice, normal, v):
     )
     continuous = b.math("MINIMUM", b.math("LOGARITHM", b.math("MAXIMUM", ratio, 1.0), 2.0), top)
     base = b.math("FLOOR", continuous)
-    coarse = b.vmath(
-        "FLOOR",
-        b.vmath("DIVIDE", lattice, _vec(b, b.math("POWER", 2.0, b.math("ADD", base, 1.0)))),
-    )
+    base_shrink = b.math("POWER", 0.5, base)
+    coarse = b.vmath("FLOOR", b.vmath("SCALE", lattice, scale=b.math("MULTIPLY", base_shrink, 0.5)))
     coin = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")
     b.feed(coin.inputs["Vector"], coarse)
-    b.feed(coin.inputs["W"], b.math("ADD", base, COIN_W))
+    coin.inputs["W"].default_value = COIN_W
     merged = b.math("LESS_THAN", coin.outputs["Value"], b.math("SUBTRACT", continuous, base))
-    return b.math("ADD", base, merged)
+    shrink = b.math("MULTIPLY", base_shrink, b.math("MULTIPLY_ADD", merged, -0.5, 1.0))
+    return b.math("ADD", base, merged), shrink
 
 
 # -- physical mode ------------------------------------------------------------------------
@@ -705,15 +715,16 @@ def _smith_lambda(b: _Builder, cos_n, alpha2):
     )
 
 
-def _physical_facets(b: _Builder, p, frame, crystal, level):
+def _physical_facets(b: _Builder, p, frame, crystal, shrink):
     """Ice facets: (facet normal, lobe mask in [0, 1], closure of the snow with its facets).
 
     ``frame`` is (normal, V, L, H), ``crystal`` (its random unit vector, its slope random u,
-    keep, sunward). The facet of a kept crystal is tilted from ``normal`` towards the tangent
-    direction of the crystal's random unit vector by a GGX-distributed angle, tan theta =
-    alpha_s sqrt(u / (1 - u)); other crystals lie flat. Each facet reflects through a Beckmann
-    lobe (no long tails: a nearly flat crystal face) of alpha_c = tan(glint angle) / sqrt(ln 2),
-    so its half width at half maximum is the glint angle; a crystal of level of detail s has
+    keep, sunward), ``shrink`` 2^-s of its level s. The facet of a kept crystal is tilted
+    from ``normal`` towards the tangent direction of the crystal's random unit vector by a
+    GGX-distributed angle, tan theta = alpha_s sqrt(u / (1 - u)); other crystals lie flat.
+    Each facet reflects through a Beckmann lobe (no long tails: a nearly flat crystal face) of
+    alpha_c = tan(glint angle) / sqrt(ln 2), so its half width at half maximum is the glint
+    angle; a crystal of level of detail s has
     2^s alpha_c and alpha_s^2 = alpha^2 + alpha_c^2 - (2^s alpha_c)^2 (core.lod.facet_alphas).
     The facet glossy is weighted by F(V.H) t with t = G2(V, L) (V.m)(H.m) / ((N.V)(H.N)): its
     mean over many crystals is the smooth GGX lobe F D G2 E / (4 N.V) for facet lobes of any
@@ -725,7 +736,7 @@ def _physical_facets(b: _Builder, p, frame, crystal, level):
     b.section()
     alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
     alpha_c0 = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
-    alpha_c = b.math("MULTIPLY", alpha_c0, b.math("POWER", 2.0, level))
+    alpha_c = b.math("DIVIDE", alpha_c0, shrink)
     a2c = b.math("MULTIPLY", alpha_c, alpha_c)
     alpha_s = b.math(
         "SQRT",
@@ -779,7 +790,7 @@ def _physical_facets(b: _Builder, p, frame, crystal, level):
     b.feed(glossy.inputs["Roughness"], b.math("SQRT", alpha_c))
     b.feed(glossy.inputs["Normal"], facet)
     # D_c(H; m) / D_c(0) = exp((1 - 1/c^2) / alpha_c^2) / c^4, c = m.H: the facet's lobe at H
-    c2 = b.math("MAXIMUM", b.math("POWER", b.vmath("DOT_PRODUCT", facet, half), 2.0), 1e-6)
+    c2 = b.math("MAXIMUM", b.square(b.vmath("DOT_PRODUCT", facet, half)), 1e-6)
     lobe = b.math(
         "DIVIDE",
         b.math(
