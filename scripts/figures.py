@@ -366,10 +366,48 @@ def product_render(q: Quality, out: str) -> list[str]:
         ["--output", demo, *quick],
     ]
     for args in runs:
-        code = cli.main(["render.py", *args])
-        if code:
-            raise RuntimeError(f"render.py {' '.join(args)} exited with {code}")
-    return [hero, demo]
+        _cli_render(cli, args)
+    return [hero, demo, crystal_lod(q, out, runs[0])]
+
+
+def _cli_render(cli, args) -> None:
+    code = cli.main(["render.py", *args])
+    if code:
+        raise RuntimeError(f"render.py {' '.join(args)} exited with {code}")
+
+
+def crystal_lod(q: Quality, out: str, hero_args: list[str]) -> str:
+    """The hero shot without bloom, with the crystal level of detail (core.lod) and without:
+    whole frames, and the far snow enlarged 3x (nearest pixels) where it matters."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.image
+    import matplotlib.pyplot as plt
+    import render as cli
+
+    images = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, lod in (("Crystal LOD 1 (default)", 1), ("Crystal LOD 0 (true size)", 0)):
+            path = os.path.join(tmp, f"lod{lod}.png")
+            args = [*hero_args, "--bloom", "off", "--set", f"crystal_lod={lod}"]
+            _cli_render(cli, ["--output", path, *args[2:]])
+            images[label] = matplotlib.image.imread(path)
+    h, w = next(iter(images.values())).shape[:2]
+    far = (slice(int(0.44 * h), int(0.62 * h)), slice(int(0.35 * w), int(0.65 * w)))
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7.4), constrained_layout=True)
+    for column, (label, img) in enumerate(images.items()):
+        axes[0, column].imshow(img)
+        axes[0, column].set_title(label, fontsize=10)
+        axes[1, column].imshow(img[far], interpolation="nearest")
+        axes[1, column].set_title("the far snow, 3x", fontsize=10)
+    for ax in axes.flat:
+        ax.axis("off")
+    fig.suptitle(
+        "Distant crystals: merged so they stay at least a pixel (same sparkles per m^2 and "
+        "energy), or at their true size, smaller than a pixel (point samples miss them)"
+    )
+    return _save(fig, out, "crystal_lod.png", q)
 
 
 def fig23(plt, q, out, studio: Studio) -> list[str]:

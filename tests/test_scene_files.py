@@ -1,5 +1,6 @@
-"""Saved files render the same without the add-on; the sun drivers follow an animated sun;
-EEVEE renders the material and does not recompile when a socket value changes."""
+"""Saved files render the same without the add-on; the sun drivers follow an animated sun and
+the pixel footprint the camera; EEVEE renders the material and does not recompile when a
+socket value changes."""
 
 from __future__ import annotations
 
@@ -72,6 +73,13 @@ for frame in (1, 10):
     a = read(bpy.path.abspath(f"//a{frame}.exr"))
     b = read(bpy.path.abspath(scene.render.filepath))
     out["diff"] = max(out["diff"], float(np.abs(a - b).max()))
+tree = bpy.data.materials["Snow"].node_tree
+out["simple"] = [f.driver.is_simple_expression for f in tree.animation_data.drivers]
+camera, r = scene.camera.data, scene.render
+camera.lens *= 2.0  # the crystal level of detail follows the camera without the add-on
+bpy.context.view_layer.update()
+out["footprint"] = tree.nodes["Snow Illumination"].inputs["Pixel Footprint"].default_value[0]
+out["expected"] = camera.sensor_width / camera.lens / max(r.resolution_x, r.resolution_y)
 print("RESULT " + json.dumps(out))
 """
 )
@@ -87,6 +95,8 @@ def test_saved_file_renders_the_same_without_the_addon_and_follows_the_sun(tmp_p
     assert not np.allclose(first["axis1"], first["axis10"], atol=0.1)  # the sun really moved
     assert first["mean1"] > 0.05  # not a black image
     assert second["diff"] <= 1e-6
+    assert second["simple"] == [True] * 5  # 3 sun axes, 2 pixel-footprint terms: no Python
+    assert second["footprint"] == pytest.approx(second["expected"], rel=1e-6)
 
 
 EEVEE = """

@@ -42,9 +42,7 @@ def bind_sun(material: bpy.types.Material, sun: bpy.types.Object) -> None:
 
 def unbind_sun(material: bpy.types.Material) -> None:
     """Remove the sun-direction drivers (the current direction stays as a plain value)."""
-    socket = shader.group_node(material).inputs["Sun Direction"]
-    for index in range(3):
-        socket.driver_remove("default_value", index)
+    _remove_drivers(material, "Sun Direction", 3)
 
 
 def bound_sun(material: bpy.types.Material) -> bpy.types.Object | None:
@@ -103,9 +101,14 @@ def bind_camera(material: bpy.types.Material, scene: bpy.types.Scene) -> None:
 
 def unbind_camera(material: bpy.types.Material) -> None:
     """Remove the pixel-footprint drivers (the last value stays)."""
-    socket = shader.group_node(material).inputs["Pixel Footprint"]
-    for index in range(2):
-        socket.driver_remove("default_value", index)
+    _remove_drivers(material, "Pixel Footprint", 2)
+
+
+def _remove_drivers(material: bpy.types.Material, socket: str, channels: int) -> None:
+    """Remove the drivers of the first ``channels`` components of the group node's input."""
+    target = shader.group_node(material).inputs[socket]
+    for index in range(channels):
+        target.driver_remove("default_value", index)
 
 
 def bound_camera_scene(material: bpy.types.Material) -> bpy.types.Scene | None:
