@@ -517,10 +517,11 @@ def report(path, shots, sets, fits, check, figures, image_folder, settings) -> N
         "spectral albedo of fine-grained snow, mean free path `Subsurface Radius` (1 cm);",
         "- ice facets: one per crystal cell, tilted from the normal by a GGX distribution of "
         "`Facet Roughness`, each a near mirror (Beckmann lobe whose half width is the glint "
-        "angle) with the Fresnel reflectance of ice (IOR 1.31, F0 = 0.018), weighted by "
-        "G2 (V.m) / ((N.V)(m.N)) so that the mean over many crystals is the smooth GGX lobe of "
-        "the same roughness; Cycles reflects the sun and sky in them (with shadows), so the "
-        "sparkles follow the sun;",
+        "angle) with the Fresnel reflectance of ice (IOR 1.31, F0 = 0.018) at the sun's half "
+        "vector H, weighted by G2 (V.m)(H.m) / ((N.V)(H.N)) so that the mean over many "
+        "crystals is the smooth GGX lobe of the same roughness; Cycles reflects the sun and sky "
+        "in them (with shadows), so the sparkles follow the sun; distant crystals merge "
+        "(`Crystal LOD`, core/lod.py) so they stay at least a pixel;",
         "- prisms: a share of the crystals show the sun through a 60 or 90 degree ice wedge; "
         "the hue is the wavelength whose index (Warren and Brandt 2008) deviates sunlight into "
         "the eye at the crystal's angle of incidence, blurred by the sun's disc: colours only "

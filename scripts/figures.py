@@ -395,7 +395,7 @@ def crystal_lod(q: Quality, out: str, hero_args: list[str]) -> str:
             images[label] = matplotlib.image.imread(path)
     h, w = next(iter(images.values())).shape[:2]
     far = (slice(int(0.44 * h), int(0.62 * h)), slice(int(0.35 * w), int(0.65 * w)))
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7.4), constrained_layout=True)
+    fig, axes = plt.subplots(2, 2, figsize=(12, 6.4), constrained_layout=True)
     for column, (label, img) in enumerate(images.items()):
         axes[0, column].imshow(img)
         axes[0, column].set_title(label, fontsize=10)
@@ -404,8 +404,8 @@ def crystal_lod(q: Quality, out: str, hero_args: list[str]) -> str:
     for ax in axes.flat:
         ax.axis("off")
     fig.suptitle(
-        "Distant crystals: merged so they stay at least a pixel (same sparkles per m^2 and "
-        "energy), or at their true size, smaller than a pixel (point samples miss them)"
+        "Distant crystals merged to at least a pixel (same sparkles per m^2, same energy)\n"
+        "or at their true size, smaller than a pixel (point samples miss most of them)"
     )
     return _save(fig, out, "crystal_lod.png", q)
 

@@ -13,8 +13,10 @@ Graph (world space; V = Geometry Incoming, L = the "Sun Direction" input, k = sn
     shader  = camera ray ? (debug ? Emission(term) : mix(empirical, physical)) : indirect mix
 
 Each crystal facet m is drawn from the GGX distribution of "Facet Roughness" around the normal
-and weighted by t = G2 (V.m) / ((N.V)(m.N)), so that over many crystals the sparkles average to
-the smooth GGX lobe; Cycles itself reflects the sun (and sky) in each facet, with its shadows.
+and weighted by F(V.H) t, t = G2 (V.m)(H.m) / ((N.V)(H.N)), so that over many crystals the
+sparkles average to the smooth GGX lobe; Cycles itself reflects the sun (and sky) in each facet,
+with its shadows. Distant crystals merge into larger ones with wider lobes (core.lod: the
+crystal level of detail), so that none is smaller than "Crystal LOD" pixels.
 A prism crystal shows the sun through a 60 or 90 degree ice wedge: its colour is the ice index
 the wedge needs to deviate sunlight into the eye (core.physical.prism_index), looked up in a
 colour ramp of the dispersion of ice, so the hue follows the V-L angle, not a random number.
