@@ -473,12 +473,44 @@ class SNOW_OT_recompute(_Stepped, bpy.types.Operator):
             )
             for _owner, users, values in computed:
                 mesh.write_attributes(users[0].data, values)
+                for obj in users:
+                    if obj.snow.pending == "CURVATURE":
+                        obj.snow.pending = "NONE"
         if not computed:
             self.report({"ERROR"}, "Nothing recomputed: " + "; ".join(skipped))
             return {"CANCELLED"}
         count = sum(len(users) for _, users, _ in computed)
         self.report({"INFO"}, f"Recomputed curvature of {count} object(s)")
         _report_lines(self, skipped, notes)
+        return {"FINISHED"}
+
+
+class SNOW_OT_rebuild_surface(bpy.types.Operator):
+    """Rebuild the active snow surface from its surface settings (surfaces too large to follow
+    each change live wait for this)"""
+
+    bl_idname = "snow.rebuild_surface"
+    bl_label = "Rebuild Surface"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is None or not obj.snow.is_snow_surface:
+            cls.poll_message_set("Make a snow surface the active object")
+            return False
+        return _object_mode(cls, context)
+
+    def execute(self, context):
+        obj = context.active_object
+        try:
+            with progress(context, 1):
+                rebuild_surface(obj)
+        except ValueError as exc:
+            self.report({"ERROR"}, f"'{obj.name}' not rebuilt: {exc}")
+            return {"CANCELLED"}
+        obj.snow.pending = "NONE"
+        self.report({"INFO"}, f"Rebuilt '{obj.name}': {len(obj.data.vertices):,} vertices")
         return {"FINISHED"}
 
 
@@ -652,6 +684,7 @@ CLASSES = (
     SNOW_OT_add_surface,
     SNOW_OT_apply,
     SNOW_OT_recompute,
+    SNOW_OT_rebuild_surface,
     SNOW_OT_sun_from_active,
     SNOW_OT_setup_bloom,
     SNOW_OT_reset_defaults,

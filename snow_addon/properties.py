@@ -132,20 +132,38 @@ def updates_suspended():
         _suspended -= 1
 
 
+#: Meshes of up to this many vertices follow a surface or curvature setting at once; larger
+#: ones (seconds per change: 4M vertices take 20-30 s) wait for Rebuild Surface or Recompute
+#: Curvature (obj.snow.pending says which), so a dragged slider never freezes Blender.
+LIVE_VERTEX_LIMIT = 250_000
+
+
 def _terrain_changed(self, context):
     obj = self.id_data
-    if not _suspended and isinstance(obj, bpy.types.Object) and obj.snow.is_snow_surface:
-        from . import operators
+    if _suspended or not isinstance(obj, bpy.types.Object) or not obj.snow.is_snow_surface:
+        return
+    if self.resolution**2 > LIVE_VERTEX_LIMIT:
+        obj.snow.pending = "SURFACE"
+        return
+    from . import operators
 
-        _report_errors(operators.rebuild_surface, obj)
+    if _report_errors(operators.rebuild_surface, obj):
+        obj.snow.pending = "NONE"
 
 
 def _curvature_changed(self, context):
     obj = self.id_data
-    if not _suspended and isinstance(obj, bpy.types.Object) and obj.snow.is_snow:
-        from . import operators
+    if _suspended or not isinstance(obj, bpy.types.Object) or not obj.snow.is_snow:
+        return
+    if obj.snow.pending == "SURFACE":
+        return  # the rebuild computes everything
+    if len(obj.data.vertices) > LIVE_VERTEX_LIMIT:
+        obj.snow.pending = "CURVATURE"
+        return
+    from . import operators
 
-        _report_errors(operators.recompute_curvature, obj)
+    if _report_errors(operators.recompute_curvature, obj):
+        obj.snow.pending = "NONE"
 
 
 def _seed_changed(self, context):
@@ -157,12 +175,15 @@ def _seed_changed(self, context):
         _curvature_changed(self, context)
 
 
-def _report_errors(action, obj) -> None:
-    """Run ``action(obj)``; an update callback cannot report, so a ValueError is printed."""
+def _report_errors(action, obj) -> bool:
+    """Run ``action(obj)``; an update callback cannot report, so a ValueError is printed.
+    Returns whether it ran."""
     try:
         action(obj)
     except ValueError as exc:
         print(f"Snow: '{obj.name}' not updated: {exc}")
+        return False
+    return True
 
 
 _SURFACE = snow_scene.DRIFTED_SURFACE  # the product surface: renders look better with drifts
@@ -356,6 +377,16 @@ class SnowObjectSettings(bpy.types.PropertyGroup):
         "rebuilt when its surface settings change",
     )
     surface: PointerProperty(type=SnowSurfaceSettings)
+    pending: EnumProperty(
+        name="Pending Update",
+        description="Settings changed on a mesh too large to follow them live",
+        items=(
+            ("NONE", "None", "The mesh follows its settings"),
+            ("CURVATURE", "Curvature", "Curvature settings changed: Recompute Curvature"),
+            ("SURFACE", "Surface", "Surface settings changed: Rebuild Surface"),
+        ),
+        default="NONE",
+    )
 
 
 # -- scene settings -------------------------------------------------------------------------

@@ -83,10 +83,18 @@ class SNOW_PT_surface(_SubPanel, bpy.types.Panel):
             _explain(col, "Switch to Object Mode to rebuild the surface")
             col = col.column()
             col.enabled = False
+        elif settings.resolution**2 > properties.LIVE_VERTEX_LIMIT:
+            _explain(col, "Large: changes wait for Rebuild Surface", "INFO")
         else:
             _explain(col, f"Changes rebuild '{obj.name}'", "FILE_REFRESH")
         for key in properties.TERRAIN_KEYS:
             col.prop(settings, key)
+        if obj is not None and (
+            obj.snow.pending == "SURFACE" or settings.resolution**2 > properties.LIVE_VERTEX_LIMIT
+        ):
+            row = col.row()
+            row.alert = obj.snow.pending == "SURFACE"
+            row.operator("snow.rebuild_surface", icon="FILE_REFRESH")
 
 
 class SNOW_PT_curvature(_SubPanel, bpy.types.Panel):
@@ -111,7 +119,12 @@ class SNOW_PT_curvature(_SubPanel, bpy.types.Panel):
         )
         if obj is not None and not obj.snow.is_snow_surface:
             editable.prop(settings, "seed", text="Crystal Seed")
-        col.operator("snow.recompute", icon="FILE_REFRESH")
+        pending = obj is not None and obj.snow.pending == "CURVATURE"
+        if pending:
+            _explain(col, f"Not recomputed yet: {len(obj.data.vertices):,} vertices", "ERROR")
+        row = col.row()
+        row.alert = pending
+        row.operator("snow.recompute", icon="FILE_REFRESH")
         stats = operators.curvature_stats(obj) if obj is not None else None
         if stats is not None:
             box = col.box()

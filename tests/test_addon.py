@@ -19,6 +19,7 @@ OPERATORS = (
     "add_surface",
     "apply",
     "recompute",
+    "rebuild_surface",
     "sun_from_active",
     "setup_bloom",
     "reset_defaults",
@@ -210,6 +211,49 @@ def test_curvature_settings_recompute_without_touching_geometry(addon):
     obj.snow.surface.reference_radius = 0.5
     k = mesh.read_attribute(obj.data, "snow_curvature")
     assert np.allclose(k, np.clip(want * 0.5, -1, 1), atol=1e-4)
+
+
+def test_large_meshes_wait_for_the_buttons_instead_of_freezing(addon, monkeypatch):
+    """Over LIVE_VERTEX_LIMIT a setting marks the object pending (instant), the panels say so,
+    and Recompute Curvature / Rebuild Surface do the work (undoable)."""
+    monkeypatch.setattr(properties, "LIVE_VERTEX_LIMIT", 150)
+    obj = _surface(resolution=12)  # 144 vertices: still live
+    obj.snow.surface.percentile = 90.0
+    assert obj.snow.pending == "NONE"
+    k = mesh.read_attribute(obj.data, "snow_curvature")
+    obj.snow.surface.resolution = 13  # 169 > 150: waits
+    assert obj.snow.pending == "SURFACE" and len(obj.data.vertices) == 144
+    obj.snow.surface.curvature_method = "quadric"  # the rebuild will compute it anyway
+    assert obj.snow.pending == "SURFACE"
+    with _sidebar_context():
+        log = _draw_all(bpy.context)
+    assert ("operator", "snow.rebuild_surface", False) in log
+    assert ("label", "Large: changes wait for Rebuild Surface", False) in log
+    bpy.ops.ed.undo_push(message="before rebuild")
+    assert bpy.ops.snow.rebuild_surface("EXEC_DEFAULT", True) == {"FINISHED"}  # an undo step
+    obj = bpy.context.active_object
+    assert len(obj.data.vertices) == 169 and obj.snow.pending == "NONE"
+    world, tris = mesh.world_geometry(obj)
+    want = curvature.mean_curvature(world, tris, method="quadric", neighbours=9)
+    assert np.allclose(mesh.read_attribute(obj.data, "snow_mean_curvature"), want, atol=1e-4)
+    bpy.ops.ed.undo()
+    obj = bpy.context.active_object
+    assert len(obj.data.vertices) == 144 and obj.snow.pending == "SURFACE"
+    assert np.allclose(mesh.read_attribute(obj.data, "snow_curvature"), k)
+    obj.snow.surface.resolution = 12  # back under the limit: live again, pending cleared
+    assert obj.snow.pending == "NONE" and len(obj.data.vertices) == 144
+    monkeypatch.setattr(properties, "LIVE_VERTEX_LIMIT", 100)
+    before = mesh.read_attribute(obj.data, "snow_curvature")
+    obj.snow.surface.percentile = 50.0
+    assert obj.snow.pending == "CURVATURE"
+    assert np.array_equal(mesh.read_attribute(obj.data, "snow_curvature"), before)  # waits
+    with _sidebar_context():
+        log = _draw_all(bpy.context)
+    assert ("label", "Not recomputed yet: 144 vertices", False) in log
+    assert bpy.ops.snow.recompute() == {"FINISHED"} and obj.snow.pending == "NONE"
+    kh = mesh.read_attribute(obj.data, "snow_mean_curvature")
+    want = np.clip(kh / np.percentile(np.abs(kh), 50.0), -1, 1)
+    assert np.allclose(mesh.read_attribute(obj.data, "snow_curvature"), want, atol=1e-5)
 
 
 def test_an_update_in_edit_mode_changes_nothing(addon, capsys):

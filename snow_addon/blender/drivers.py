@@ -64,9 +64,9 @@ def _driver_source(material: bpy.types.Material, socket: str) -> bpy.types.ID | 
 #: larger of the two, HORIZONTAL (1) the width, VERTICAL (2) the height.
 _FIT_PIXELS = "((ry if fit == 2 else (rx if fit == 1 else max(rx, ry))) * pct / 100)"
 _FIT_SENSOR = "(sh if fit == 2 else sw)"
-FOOTPRINT_EXPRESSIONS = (  # camera type 1 is orthographic
-    f"0 if kind == 1 else {_FIT_SENSOR} / lens / {_FIT_PIXELS}",
-    f"ortho / {_FIT_PIXELS} if kind == 1 else 0",
+FOOTPRINT_EXPRESSIONS = (  # camera type 1 is orthographic; no camera: 0 (true-size crystals)
+    f"0 if kind == 1 else {_FIT_SENSOR} / max(lens, 0.001) / max({_FIT_PIXELS}, 1)",
+    f"ortho / max({_FIT_PIXELS}, 1) if kind == 1 else 0",
 )
 _CAMERA_VARIABLES = {
     "kind": "camera.data.type",
