@@ -134,8 +134,9 @@ def updates_suspended():
 
 #: Meshes of up to this many vertices follow a surface or curvature setting at once; larger
 #: ones (seconds per change: 4M vertices take 20-30 s) wait for Rebuild Surface or Recompute
-#: Curvature (obj.snow.pending says which), so a dragged slider never freezes Blender.
-LIVE_VERTEX_LIMIT = 250_000
+#: Curvature (obj.snow.pending says which), so a dragged slider never freezes Blender
+#: (measured: 0.2-0.3 s per change at 65k vertices, 0.5-1.2 s at 250k).
+LIVE_VERTEX_LIMIT = 100_000
 
 
 def _terrain_changed(self, context):
