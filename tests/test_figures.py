@@ -13,6 +13,7 @@ image = pytest.importorskip("matplotlib.image")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXPECTED = {
+    "crystal_lod.png",
     "demo.png",
     "fig04_bloom.png",
     "fig16_curvature.png",
