@@ -39,6 +39,8 @@ def test_pixel_footprint_follows_the_camera_and_resolution(blank):
     assert _footprint(mat)[0] == pytest.approx(24.0 / 70.0 / 90.0, rel=1e-6)
     cam.data.type, cam.data.ortho_scale = "ORTHO", 3.0
     assert _footprint(mat)[:2] == pytest.approx((0.0, 3.0 / 90.0), rel=1e-6)
+    cam.data.type = "PANO"  # equirectangular: 2 pi radians across the width
+    assert _footprint(mat)[:2] == pytest.approx((2 * math.pi / 160.0, 0.0), rel=1e-6)
     drivers.unbind_camera(mat)
     assert drivers.bound_camera_scene(mat) is None
 

@@ -64,8 +64,11 @@ def _driver_source(material: bpy.types.Material, socket: str) -> bpy.types.ID | 
 #: larger of the two, HORIZONTAL (1) the width, VERTICAL (2) the height.
 _FIT_PIXELS = "((ry if fit == 2 else (rx if fit == 1 else max(rx, ry))) * pct / 100)"
 _FIT_SENSOR = "(sh if fit == 2 else sw)"
-FOOTPRINT_EXPRESSIONS = (  # camera type 1 is orthographic; no camera: 0 (true-size crystals)
-    f"0 if kind == 1 else {_FIT_SENSOR} / max(lens, 0.001) / max({_FIT_PIXELS}, 1)",
+#: Camera type 1 is orthographic, 2 panoramic (taken as equirectangular: 2 pi across the
+#: width); no camera gives 0 (true-size crystals) and no driver error.
+FOOTPRINT_EXPRESSIONS = (
+    "0 if kind == 1 else (2 * pi / max(rx * pct / 100, 1) if kind == 2 else "
+    f"{_FIT_SENSOR} / max(lens, 0.001) / max({_FIT_PIXELS}, 1))",
     f"ortho / max({_FIT_PIXELS}, 1) if kind == 1 else 0",
 )
 _CAMERA_VARIABLES = {
