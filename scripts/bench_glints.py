@@ -309,7 +309,40 @@ def stability(quick: bool) -> dict:
             "max_mask_change": round(change, 6),
             "rule_bound": round(bound, 6),
         }
+    out["merged"] = _merged_stability(quick)
     return out
+
+
+def _merged_stability(quick: bool) -> dict:
+    """Crystals of 0.6 pixels merged by the level of detail (a mix of levels 1 and 2): a quarter-
+    pixel camera shift may change which crystals are merged only where the level's fraction
+    moves past a coarse cell's random number, which a shift of 1e-4 in distance hardly does."""
+    import snowlab
+
+    from snow_addon.blender import shader
+
+    size, distance, lens = (64 if quick else 192), 3.0, 100.0
+    pixel = _footprint(distance, lens) / size
+    scene = snowlab.reset()
+    _, mat = snowlab.plane(scene, 2.0)
+    shader.set_params(mat, {**GLINT_ONLY, "crystal_density": 1.0 / (0.6 * pixel) ** 2})
+    snowlab.sun(scene, snowlab.direction(*SUN), materials=[mat])
+    snowlab.uniform_world(scene, strength=0.0)
+    found = []
+    for shift in (0.0, 0.25 * pixel):
+        snowlab.look_at(scene, (shift, 0.0, distance), (shift, 0.0, 0.0), lens=lens)
+        found.append(crystals(snowlab.debug(scene, mat, "crystal", (size, size))))
+    levels = snowlab.debug(scene, mat, "level", (size, size))[..., 0]
+    common = found[0].keys() & found[1].keys()
+    both = found[0].keys() | found[1].keys()
+    lit = [sparkling({k: f[k] for k in common}) for f in found]
+    return {
+        "mean_level": round(float(levels.mean()), 3),
+        "crystals_tracked": len(common),
+        "crystals_jaccard": round(len(common) / max(len(both), 1), 4),
+        "sparkling": len(lit[0]),
+        "quarter_pixel_flips": len(lit[0] ^ lit[1]),
+    }
 
 
 def _steepest(mode: str, glint_angle: float) -> float:
