@@ -67,6 +67,28 @@ def test_shader_level_is_the_reference_per_pixel(blank):
     assert (got == base + 1).mean() == pytest.approx((level - base).mean(), abs=error)
 
 
+def test_grazing_views_keep_the_glint_cone_above_the_horizon(blank):
+    """Tiny crystals seen at 2-20 degrees (the far band of a landscape): the level is the top
+    level core.lod allows for each pixel's view elevation, read back from the "vl" term with the
+    sun socket pointing straight up (V.L = sin of the elevation)."""
+    _, mat = snowlab.plane(blank, 200.0)
+    shader.set_params(mat, {"crystal_density": 1e7})
+    shader.group_node(mat).inputs["Sun Direction"].default_value = (0.0, 0.0, 1.0)
+    snowlab.look_at(blank, (0.0, -4.0, 0.6), (0.0, 4.0, 0.0), lens=24.0)
+    size = (96, 64)
+    ground = snowlab.debug(blank, mat, "vl", size)
+    seen = ground[..., 3] > 0.5
+    elevation = np.arcsin(np.clip(2.0 * ground[..., 0] - 1.0, -1.0, 1.0))[seen]
+    got = snowlab.debug(blank, mat, "level", size)[..., 0][seen]
+    glint = params_default("glint_angle")
+    want = lod.level(1.0, 1e7, 1.0, 3, lod.horizon_ratio(glint, elevation))  # width: saturated
+    assert elevation.min() < math.radians(5.0) and want.max() > 2.5 and want.min() == 0
+    assert np.all((got == np.floor(want)) | (got == np.floor(want) + 1))
+    widened = got > 0  # the level of detail never widens a cone below the horizon
+    assert np.all(lod.cone(glint, got[widened]) <= elevation[widened] + 1e-6)
+    assert widened.mean() > 0.5 and not widened.all()
+
+
 def params_default(key):
     from snow_addon.core import params
 

@@ -43,6 +43,18 @@ def test_top_levels_of_the_defaults():
     assert lod.top_level(math.radians(20.0), 0.9, 0.0) == 0
 
 
+@pytest.mark.parametrize("elevation_deg", [0.5, 3.0, 10.0, 40.0])
+def test_cones_stay_above_the_horizon(elevation_deg):
+    """Both levels a crystal can take give a cone no wider than the axis's elevation (or than
+    the true crystal's, level 0, which the level of detail never narrows)."""
+    e = math.radians(elevation_deg)
+    far = lod.level(np.geomspace(1e-4, 1.0, 200), 60000.0, 1.0, 3, lod.horizon_ratio(GLINT, e))
+    widest = lod.cone(GLINT, np.floor(far) + (far > np.floor(far)))
+    assert np.all(widest <= max(e, GLINT) + 1e-12) and far.max() == pytest.approx(
+        min(3.0, max(math.log2(math.sin(e) / (2 * GLINT)), 0.0))
+    )
+
+
 def test_chosen_level_splits_by_the_fraction():
     rng = np.random.default_rng(3)
     coins = rng.random(100_000)

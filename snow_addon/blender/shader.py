@@ -380,27 +380,20 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
 
     # -- in-scattering I_is(k), concave side
     b.section()
-    two_sigma = b.math("MULTIPLY", p["Sigma"], 2.0)
+    # per pixel only what depends on k; the constants fold (Cycles): -2 sigma, eps / mu^2, ...
+    minus_two_sigma = b.math("MULTIPLY", p["Sigma"], -2.0)
     bell = b.math(
-        "EXPONENT",
-        b.math(
-            "DIVIDE",
-            b.math("MULTIPLY", -1.0, b.square(b.math("SUBTRACT", k, p["Mu"]))),
-            two_sigma,
-        ),
+        "EXPONENT", b.math("DIVIDE", b.square(b.math("SUBTRACT", k, p["Mu"])), minus_two_sigma)
     )
-    bell0 = b.math(
-        "EXPONENT",
-        b.math("DIVIDE", b.math("MULTIPLY", -1.0, b.math("POWER", p["Mu"], 2.0)), two_sigma),
-    )
-    quad = b.math("MULTIPLY", p["Epsilon"], b.square(b.math("DIVIDE", k, p["Mu"])))
-    curve = b.math("ADD", b.math("SUBTRACT", b.math("ADD", bell, 1.0), bell0), quad)
+    bell0 = b.math("EXPONENT", b.math("DIVIDE", b.square(p["Mu"]), minus_two_sigma))
+    quad = b.math("MULTIPLY", b.square(k), b.math("DIVIDE", p["Epsilon"], b.square(p["Mu"])))
+    curve = b.math("ADD", b.math("ADD", bell, quad), b.math("SUBTRACT", 1.0, bell0))
     absolute = b.lerp(1.0, b.math("MAXIMUM", curve, p["Floor"]), b.math("GREATER_THAN", k, 0.0))
     i_is = b.lerp(absolute, b.math("MAXIMUM", absolute, 1.0), p["Relative Suppression"])
 
     # -- subsurface I_ss(k, V.L), convex side
     b.section()
-    facing = b.math("MULTIPLY", b.math("SUBTRACT", 1.0, cos_vl), 0.5, clamp=True)
+    facing = b.math("MULTIPLY_ADD", cos_vl, -0.5, 0.5, clamp=True)  # (1 - V.L) / 2
     convex = b.math("MAXIMUM", b.math("MULTIPLY", k, -1.0), 0.0)
     i_ss = b.math(
         "MULTIPLY",
@@ -429,14 +422,14 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
     b.feed(bump.inputs["Strength"], p["Relief Strength"])
     bump.inputs["Distance"].default_value = 0.002
     b.feed(bump.inputs["Height"], relief_noise.outputs["Fac"])
-    varied = b.math(
+    varied = b.math(  # roughness x (1 + (noise - 0.5) 2 n), as noise 2 n + (1 - n)
         "MULTIPLY",
         p["Rough Diffuse"],
         b.math(
             "MULTIPLY_ADD",
-            b.math("SUBTRACT", relief_noise.outputs["Fac"], 0.5),
+            relief_noise.outputs["Fac"],
             b.math("MULTIPLY", p["Roughness Noise"], 2.0),
-            1.0,
+            b.math("SUBTRACT", 1.0, p["Roughness Noise"]),
         ),
         clamp=True,
     )
@@ -459,7 +452,9 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
         "MULTIPLY", tex.outputs["Object"], b.vmath("ABSOLUTE", scale.outputs["Vector"])
     )
     lattice = b.vmath("SCALE", metres, scale=b.math("SQRT", p["Crystal Density"]))
-    level, shrink = _crystal_level(b, p, lattice, n_world, v)  # shrink 2^-s: cells, cones, lobes
+    half = b.vmath("NORMALIZE", b.vmath("ADD", v, light))
+    direction = b.vmath("NORMALIZE", b.vlerp(v, half, p["Half-Vector Rule"]))  # the cone's axis
+    level, shrink = _crystal_level(b, p, lattice, n_world, (v, direction))  # shrink = 2^-s
     cell = b.vmath(
         "MULTIPLY_ADD",
         _vec(b, level),
@@ -493,8 +488,6 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
 
     # -- glint mask: facet within the cone around V (thesis) or the half vector H
     b.section()
-    half = b.vmath("NORMALIZE", b.vmath("ADD", v, light))
-    direction = b.vmath("NORMALIZE", b.vlerp(v, half, p["Half-Vector Rule"]))
     cone = b.math("DIVIDE", p["Glint Angle"], shrink)
     cos_cone = b.math("COSINE", cone)
     cone_scale = b.math(  # (1 - cos theta_0) / (1 - cos theta_s): the mean energy stays
@@ -640,10 +633,11 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
 # -- crystal level of detail --------------------------------------------------------------
 
 
-def _crystal_level(b: _Builder, p, lattice, normal, v):
+def _crystal_level(b: _Builder, p, lattice, normal, rays):
     """The crystal's level of detail s (core.lod) and 2^-s: s is 0 for crystals of at least
     "Crystal LOD" pixels; farther, 2^s x 2^s lattice cells merge. ``lattice``: the position in
-    cell units."""
+    cell units; ``rays``: (V, the empirical glint cone's axis)."""
+    v, axis = rays
     b.section()
     distance = b.node("ShaderNodeCameraData").outputs["View Distance"]
     per_metre = b.node("ShaderNodeSeparateXYZ")
@@ -672,12 +666,22 @@ def _crystal_level(b: _Builder, p, lattice, normal, v):
     emp = b.math(
         "LOGARITHM", b.math("MAXIMUM", b.math("DIVIDE", lod.CONE_MAX, p["Glint Angle"]), 1.0), 2.0
     )
-    top = b.math(
+    top = b.math(  # constants only: folded
         "MULTIPLY",
         b.math("FLOOR", b.lerp(emp, phys, p["Physical Mode"])),
         b.math("SUBTRACT", 1.0, p["Crystal Source"]),  # mesh facing vectors: no cells to merge
     )
-    continuous = b.math("MINIMUM", b.math("LOGARITHM", b.math("MAXIMUM", ratio, 1.0), 2.0), top)
+    horizon = b.lerp(  # core.lod.horizon_ratio: the empirical cone stays above the horizon
+        b.math(
+            "MULTIPLY",
+            b.vmath("DOT_PRODUCT", normal, axis),
+            b.math("DIVIDE", 0.5, p["Glint Angle"]),
+        ),
+        1e30,
+        p["Physical Mode"],
+    )
+    capped = b.math("MAXIMUM", b.math("MINIMUM", ratio, horizon), 1.0)
+    continuous = b.math("MINIMUM", b.math("LOGARITHM", capped, 2.0), top)
     base = b.math("FLOOR", continuous)
     base_shrink = b.math("POWER", 0.5, base)
     coarse = b.vmath("FLOOR", b.vmath("SCALE", lattice, scale=b.math("MULTIPLY", base_shrink, 0.5)))

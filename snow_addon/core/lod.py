@@ -16,7 +16,9 @@ screen is kept at about ``pixels`` pixels. Far enough, the sparkles become the s
   so the mean over crystals (the convolution of the two, whose alpha^2 add) stays the smooth
   lobe. The widening stops at alpha_c,s <= 0.3 alpha (physical; the alpha^2 sum is exact only
   for a narrow lobe: the mean lobe's peak is then within 1 % at alpha 0.81, 4 % at 0.49 and 6 %
-  at 0.25) and theta_s <= 30 deg (empirical).
+  at 0.25) and at theta_s <= 30 deg and below the horizon (empirical: a cone reaching below
+  the horizon holds fewer facing vectors; at 85 deg from the normal a 16 deg cone lost 24 % of
+  the glints).
 
 Between levels, each crystal of the coarser level is either merged or split, by its own random
 number against the fraction of the level: no blend, no flicker, and the switch moves one crystal
@@ -51,12 +53,20 @@ def top_level(glint_angle, facet_roughness, physical_mode=0.0) -> np.ndarray:
     return np.floor(emp + (phys - emp) * np.asarray(physical_mode))
 
 
-def level(width, density, pixels, top) -> np.ndarray:
+def horizon_ratio(glint_angle, axis_elevation) -> np.ndarray:
+    """Bound on 2^l that keeps an empirical cone above the horizon: sin(e) / (2 theta_0), ``e``
+    the elevation (rad) of its axis (V or H) over the surface plane. floor(l) + 1 levels then
+    give a half-angle of at most sin e <= e (one level of margin, no arcsine per pixel)."""
+    return np.sin(np.asarray(axis_elevation, dtype=np.float64)) / (2.0 * np.asarray(glint_angle))
+
+
+def level(width, density, pixels, top, horizon=np.inf) -> np.ndarray:
     """Continuous level log2(2 pixels width / cell edge) in [0, top], cell edge density^-1/2
     (m): crystals of floor and floor + 1 are at least ``pixels`` pixels (up to four times that)
-    unless the top level stops them. ``pixels`` 0 turns the level of detail off (always 0)."""
+    unless the top level or ``horizon`` (horizon_ratio, empirical mode) stops them. ``pixels``
+    0 turns the level of detail off (always 0)."""
     ratio = 2.0 * np.asarray(pixels) * np.asarray(width) * np.sqrt(np.asarray(density))
-    return np.clip(np.log2(np.maximum(ratio, 1.0)), 0.0, top)
+    return np.clip(np.log2(np.maximum(np.minimum(ratio, horizon), 1.0)), 0.0, top)
 
 
 def chosen_level(continuous, coarse_random) -> np.ndarray:
