@@ -18,7 +18,11 @@ import bench_glints  # noqa: E402
 import snowlab  # noqa: E402
 
 from snow_addon.blender import drivers, shader  # noqa: E402
-from snow_addon.core import lod, physical  # noqa: E402
+from snow_addon.core import lod, params, physical  # noqa: E402
+
+
+def params_default(key):
+    return params.BY_KEY[key].default
 
 
 def _footprint(material):
@@ -87,12 +91,6 @@ def test_grazing_views_keep_the_glint_cone_above_the_horizon(blank):
     widened = got > 0  # the level of detail never widens a cone below the horizon
     assert np.all(lod.cone(glint, got[widened]) <= elevation[widened] + 1e-6)
     assert widened.mean() > 0.5 and not widened.all()
-
-
-def params_default(key):
-    from snow_addon.core import params
-
-    return params.BY_KEY[key].default
 
 
 @pytest.mark.parametrize("mode", ["empirical", "physical"])
