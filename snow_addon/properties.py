@@ -551,12 +551,51 @@ def upgrade_on_load(_filepath=None) -> None:
         bind_cameras(bpy.context.scene)
 
 
-def _is_ours(handler) -> bool:
-    """Our load handler, also one left behind by an earlier import of this module (reload)."""
+_cameras: dict[int, int] = {}  # scene pointer -> pointer of the camera last seen there
+
+
+@bpy.app.handlers.persistent
+def follow_camera(scene, _depsgraph=None) -> None:
+    """When a scene gets a (new) camera, revive snow materials' pixel-footprint drivers that
+    Blender gave up on while there was none (drivers.revive_camera). Also before a save, so a
+    file never goes to a farm with dead drivers."""
+    camera = scene.camera.as_pointer() if scene.camera is not None else 0
+    if _cameras.get(scene.as_pointer()) == camera:
+        return
+    _cameras[scene.as_pointer()] = camera
+    if camera:
+        for material in snow_materials():
+            if drivers.bound_camera_scene(material) == scene:
+                drivers.revive_camera(material)
+
+
+@bpy.app.handlers.persistent
+def follow_camera_on_save(_filepath=None) -> None:
+    _cameras.clear()
+    for scene in bpy.data.scenes:
+        follow_camera(scene)
+
+
+#: bpy.app.handlers list -> our handler on it
+HANDLERS = {
+    "load_post": upgrade_on_load,
+    "depsgraph_update_post": follow_camera,
+    "save_pre": follow_camera_on_save,
+}
+
+
+def _is_ours(handler, ours) -> bool:
+    """Our handler, also one left behind by an earlier import of this module (reload)."""
     return (
-        getattr(handler, "__name__", None) == upgrade_on_load.__name__
+        getattr(handler, "__name__", None) == ours.__name__
         and getattr(handler, "__module__", None) == __name__
     )
+
+
+def _remove_handlers() -> None:
+    for name, ours in HANDLERS.items():
+        handlers = getattr(bpy.app.handlers, name)
+        handlers[:] = [h for h in handlers if not _is_ours(h, ours)]
 
 
 def register() -> None:
@@ -564,14 +603,14 @@ def register() -> None:
         bpy.utils.register_class(cls)
     for owner, group in _POINTERS:
         owner.snow = PointerProperty(type=group)
-    handlers = bpy.app.handlers.load_post
-    handlers[:] = [h for h in handlers if not _is_ours(h)]
-    handlers.append(upgrade_on_load)
+    _remove_handlers()
+    for name, ours in HANDLERS.items():
+        getattr(bpy.app.handlers, name).append(ours)
 
 
 def unregister() -> None:
-    handlers = bpy.app.handlers.load_post
-    handlers[:] = [h for h in handlers if not _is_ours(h)]
+    _remove_handlers()
+    _cameras.clear()
     for owner, _group in reversed(_POINTERS):
         del owner.snow
     for cls in reversed(CLASSES):

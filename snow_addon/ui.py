@@ -10,7 +10,7 @@ import os
 import bpy
 
 from . import operators, presets, properties
-from .blender import compositor, drivers
+from .blender import compositor, drivers, shader
 from .core import params
 
 
@@ -139,6 +139,25 @@ class SNOW_PT_curvature(_SubPanel, bpy.types.Panel):
 PANEL_EXTRAS = {"Micro relief": ("true_displacement",)}
 
 
+def _lod_note(layout, material) -> None:
+    """Which camera sizes the crystal level of detail, and its pixel (Glitter panel)."""
+    scene = drivers.bound_camera_scene(material)
+    if scene is None:
+        _explain(layout, "Crystal LOD: no camera bound (Apply Snow binds one)", "ERROR")
+        return
+    camera = scene.camera
+    if camera is None:
+        _explain(layout, f"Crystal LOD: '{scene.name}' has no camera (true size)", "ERROR")
+        return
+    per_metre, constant, _ = shader.group_node(material).inputs["Pixel Footprint"].default_value
+    size = f"{1000 * constant:.3g} mm" if constant else f"{1000 * per_metre:.3g} mm per m"
+    _explain(layout, f"Crystal LOD follows '{camera.name}': pixel {size}", "CAMERA_DATA")
+
+
+#: Read-only notes drawn after a panel's settings.
+PANEL_NOTES = {"Glitter": _lod_note}
+
+
 def _shading_panel(panel: str, order: int) -> type:
     """A sub-panel drawing the material.snow properties of one core.params panel."""
     keys = tuple(p.key for p in params.PARAMS if p.panel == panel)
@@ -153,6 +172,8 @@ def _shading_panel(panel: str, order: int) -> type:
             _explain(col, f"Material: {material.name}", "MATERIAL")
         for key in keys + PANEL_EXTRAS.get(panel, ()):
             col.prop(material.snow, key)
+        if panel in PANEL_NOTES:
+            PANEL_NOTES[panel](col, material)
 
     name = "SNOW_PT_" + "".join(c if c.isalnum() else "_" for c in panel.lower())
     return type(

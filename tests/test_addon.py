@@ -681,6 +681,16 @@ def test_panels_draw_in_object_mode(addon, user_dir):
     assert {e[2] for e in surface_props} >= set(properties.TERRAIN_KEYS)
     assert not any(e[3] for e in surface_props)  # editable
     assert any(e[0] == "label" and e[1].startswith("Min: ") for e in log)  # kH statistics
+    assert any(e[0] == "label" and e[1].startswith("Crystal LOD: 'Scene' has no") for e in log)
+    bpy.ops.object.camera_add()  # a camera after the snow: the dead drivers come back
+    bpy.context.scene.camera = bpy.context.active_object
+    bpy.context.view_layer.objects.active = obj
+    for _ in range(2):  # the handler revives them after one update, they evaluate in the next
+        bpy.context.view_layer.update()
+    with _sidebar_context():
+        log = _draw_all(bpy.context)
+    pixel = 36.0 / 50.0 / 1920.0 * 1000.0  # mm per metre of a 50 mm lens at 1920 px
+    assert ("label", f"Crystal LOD follows 'Camera': pixel {pixel:.3g} mm per m", False) in log
     preset_ops = [e for e in log if e[0] == "operator" and e[1] == "snow.preset_apply"]
     assert len(preset_ops) == len(presets.builtin_presets()) + 1  # built-ins and the user one
     assert ui.preset_title(presets.builtin_presets()["epsilon_0_1"]) == "Epsilon -0.1 (Figure 23)"

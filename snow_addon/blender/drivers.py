@@ -102,6 +102,21 @@ def bind_camera(material: bpy.types.Material, scene: bpy.types.Scene) -> None:
         driver.expression = expression
 
 
+def revive_camera(material: bpy.types.Material) -> bool:
+    """Clear the 'invalid' flag Blender sets on the pixel-footprint drivers when they were
+    evaluated without a scene camera (it then skips them for good); returns whether any was."""
+    anim = material.node_tree.animation_data
+    path = shader.group_node(material).inputs["Pixel Footprint"].path_from_id("default_value")
+    dead = [
+        f for f in (anim.drivers if anim else ()) if f.data_path == path and not f.driver.is_valid
+    ]
+    for fcurve in dead:
+        fcurve.driver.is_valid = True
+    if dead:
+        material.node_tree.update_tag()
+    return bool(dead)
+
+
 def unbind_camera(material: bpy.types.Material) -> None:
     """Remove the pixel-footprint drivers (the last value stays)."""
     _remove_drivers(material, "Pixel Footprint", 2)
