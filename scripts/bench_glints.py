@@ -67,6 +67,40 @@ def _footprint(distance: float, lens: float, sensor: float = 36.0) -> float:
 # -- 1. density ------------------------------------------------------------------------------
 
 
+def near_sparkles(scene, material, size: int, tiles: int, d: float, lens: float) -> set[int]:
+    """Sparkling crystal ids over tiles x tiles frames of ``size`` pixels, each seen from height
+    ``d`` by a camera (``lens`` mm) looking down: together the middle tiles/8 of the frame seen
+    from 8 d (far_middle)."""
+    import snowlab
+
+    width = _footprint(d, lens)
+    found = set()
+    for i in range(tiles):
+        for j in range(tiles):
+            x, y = (np.array((i, j)) - (tiles - 1) / 2.0) * width
+            snowlab.look_at(scene, (x, y, d), (x, y, 0.0), lens=lens)
+            found |= sparkling(
+                crystals(snowlab.debug(scene, material, "crystal", (size, size)), False)
+            )
+    return found
+
+
+def far_middle(size: int, tiles: int) -> slice:
+    """Rows (and columns) of the 8 d frame that the near_sparkles tiles cover."""
+    half = size * tiles // 16
+    return slice(size // 2 - half, size // 2 + half)
+
+
+def far_sparkles(scene, material, size: int, tiles: int, d: float, lens: float) -> set[int]:
+    """Sparkling crystal ids in the far_middle of the frame seen from 8 d (the camera stays)."""
+    import snowlab
+
+    snowlab.look_at(scene, (0.0, 0.0, 8 * d), (0.0, 0.0, 0.0), lens=lens)
+    middle = far_middle(size, tiles)
+    image = snowlab.debug(scene, material, "crystal", (size, size))[middle, middle]
+    return sparkling(crystals(image, whole=False))
+
+
 def peak_radiance(view, light, roughness, glint_angle, irradiance=1.0) -> float:
     """Radiance of a physical-mode facet aligned with H (flat ground, normal +Z): F(V.H) t E
     D_c(0) / (4 V.H) with t = G2 (V.H) / ((N.V)(N.H)) and the facet lobe's D_c(0) = 1 / (pi
@@ -116,20 +150,9 @@ def _density_resolved(quick: bool, lens: float) -> dict:
     )
     snowlab.sun(scene, snowlab.direction(89.0, 0.0), materials=[mat])  # behind the camera
     snowlab.uniform_world(scene, strength=0.0)
-    width = _footprint(d, lens)
-    near = set()
-    for i in range(tiles):  # the camera at d, moved over the middle of the 8 d frame
-        for j in range(tiles):
-            x, y = (np.array((i, j)) - (tiles - 1) / 2.0) * width
-            snowlab.look_at(scene, (x, y, d), (x, y, 0.0), lens=lens)
-            tile = snowlab.debug(scene, mat, "crystal", (size, size))
-            near |= sparkling(crystals(tile, whole=False))
-    snowlab.look_at(scene, (0.0, 0.0, 8 * d), (0.0, 0.0, 0.0), lens=lens)
-    image = snowlab.debug(scene, mat, "crystal", (size, size))
-    half = size * tiles // 16
-    middle = slice(size // 2 - half, size // 2 + half)
-    far = sparkling(crystals(image[middle, middle], whole=False))
-    area = (tiles * width) ** 2
+    near = near_sparkles(scene, mat, size, tiles, d, lens)
+    far = far_sparkles(scene, mat, size, tiles, d, lens)
+    area = (tiles * _footprint(d, lens)) ** 2
     resolved = {
         "crystal_px_at_8d": round(cell / far_pixel, 2),
         "crystal_cm": round(100 * cell, 3),
@@ -184,18 +207,9 @@ def _density_product(quick: bool) -> dict:
         shader.set_params(mat, values)
         snowlab.sun(scene, light, materials=[mat])
         snowlab.uniform_world(scene, strength=0.0)
-        near = set()
-        for i in range(tiles):
-            for j in range(tiles):
-                x, y = (np.array((i, j)) - (tiles - 1) / 2.0) * width
-                snowlab.look_at(scene, (x, y, d), (x, y, 0.0), lens=lens)
-                near |= sparkling(
-                    crystals(snowlab.debug(scene, mat, "crystal", (size, size)), False)
-                )
+        near = near_sparkles(scene, mat, size, tiles, d, lens)
         level_d = float(snowlab.debug(scene, mat, "level", (size, size))[..., 0].max())
-        snowlab.look_at(scene, (0.0, 0.0, 8 * d), (0.0, 0.0, 0.0), lens=lens)
-        half = size * tiles // 16
-        middle = slice(size // 2 - half, size // 2 + half)
+        middle = far_middle(size, tiles)
         area = (tiles * width) ** 2
         row = {
             "glint_angle_deg": glint_deg,
@@ -205,9 +219,7 @@ def _density_product(quick: bool) -> dict:
         beauty = {}
         for label, lod in (("no_lod", 0.0), ("lod", 1.0)):  # ends with the level of detail on
             shader.set_params(mat, {"crystal_lod": lod})
-            far = sparkling(
-                crystals(snowlab.debug(scene, mat, "crystal", (size, size))[middle, middle], False)
-            )
+            far = far_sparkles(scene, mat, size, tiles, d, lens)
             row[f"sparkles_8d_{label}"] = len(far)
             row[f"ratio_{label}"] = round(len(far) / max(len(near), 1), 4)
             seeds = [

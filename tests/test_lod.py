@@ -110,20 +110,11 @@ def test_sparkles_per_square_metre_stay_from_d_to_8d(blank, mode):
     )
     snowlab.sun(blank, snowlab.direction(*bench_glints.SUN), materials=[mat])
     snowlab.uniform_world(blank, strength=0.0)
-    near = set()
-    for i in range(tiles):
-        for j in range(tiles):
-            x, y = (np.array((i, j)) - (tiles - 1) / 2.0) * size * pixel
-            snowlab.look_at(blank, (x, y, d), (x, y, 0.0), lens=lens)
-            tile = snowlab.debug(blank, mat, "crystal", (size, size))
-            near |= bench_glints.sparkling(bench_glints.crystals(tile, whole=False))
-    snowlab.look_at(blank, (0.0, 0.0, 8 * d), (0.0, 0.0, 0.0), lens=lens)
-    middle = slice(size // 2 - size * tiles // 16, size // 2 + size * tiles // 16)
+    near = bench_glints.near_sparkles(blank, mat, size, tiles, d, lens)
     far = {}
     for lod_pixels in (0.0, 1.0):
         shader.set_params(mat, {"crystal_lod": lod_pixels})
-        image = snowlab.debug(blank, mat, "crystal", (size, size))[middle, middle]
-        far[lod_pixels] = len(bench_glints.sparkling(bench_glints.crystals(image, whole=False)))
+        far[lod_pixels] = len(bench_glints.far_sparkles(blank, mat, size, tiles, d, lens))
     assert len(near) > 300
     assert far[1.0] / len(near) == pytest.approx(1.0, abs=0.15)
     assert far[0.0] / len(near) < 0.3
