@@ -52,12 +52,17 @@ def bound_sun(material: bpy.types.Material) -> bpy.types.Object | None:
 
 def _driver_source(material: bpy.types.Material, socket: str) -> bpy.types.ID | None:
     """The ID the first driver of the group node's input ``socket`` reads, or None."""
-    anim = material.node_tree.animation_data
-    path = shader.group_node(material).inputs[socket].path_from_id("default_value")
-    for fcurve in anim.drivers if anim else ():
-        if fcurve.data_path == path and fcurve.driver.variables:
+    for fcurve in _socket_drivers(material, socket):
+        if fcurve.driver.variables:
             return fcurve.driver.variables[0].targets[0].id
     return None
+
+
+def _socket_drivers(material: bpy.types.Material, socket: str) -> list[bpy.types.FCurve]:
+    """The driver F-curves of the group node's input ``socket`` (its default_value)."""
+    anim = material.node_tree.animation_data
+    path = shader.group_node(material).inputs[socket].path_from_id("default_value")
+    return [f for f in (anim.drivers if anim else ()) if f.data_path == path]
 
 
 #: Pixels across the sensor's fitted side, and that side in mm: sensor_fit AUTO (0) fits the
@@ -105,11 +110,7 @@ def bind_camera(material: bpy.types.Material, scene: bpy.types.Scene) -> None:
 def revive_camera(material: bpy.types.Material) -> bool:
     """Clear the 'invalid' flag Blender sets on the pixel-footprint drivers when they were
     evaluated without a scene camera (it then skips them for good); returns whether any was."""
-    anim = material.node_tree.animation_data
-    path = shader.group_node(material).inputs["Pixel Footprint"].path_from_id("default_value")
-    dead = [
-        f for f in (anim.drivers if anim else ()) if f.data_path == path and not f.driver.is_valid
-    ]
+    dead = [f for f in _socket_drivers(material, "Pixel Footprint") if not f.driver.is_valid]
     for fcurve in dead:
         fcurve.driver.is_valid = True
     if dead:
