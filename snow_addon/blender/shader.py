@@ -454,7 +454,8 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
     lattice = b.vmath("SCALE", metres, scale=b.math("SQRT", p["Crystal Density"]))
     half = b.vmath("NORMALIZE", b.vmath("ADD", v, light))
     direction = b.vmath("NORMALIZE", b.vlerp(v, half, p["Half-Vector Rule"]))  # the cone's axis
-    level, shrink = _crystal_level(b, p, lattice, n_world, (v, direction))  # shrink = 2^-s
+    alphas = _facet_alphas(b, p)
+    level, shrink = _crystal_level(b, p, lattice, n_world, (v, direction), alphas)  # 2^-s
     cell = b.vmath(
         "MULTIPLY_ADD",
         _vec(b, level),
@@ -542,6 +543,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
         p,
         (bump.outputs["Normal"], v, light, half),
         (sphere.outputs[0], r_slope, keep, sunward),
+        alphas,
         shrink,
     )
     prism_colour, prism_weight, prism_closure = _physical_prisms(
@@ -633,11 +635,19 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
 # -- crystal level of detail --------------------------------------------------------------
 
 
-def _crystal_level(b: _Builder, p, lattice, normal, rays):
+def _facet_alphas(b: _Builder, p):
+    """(GGX alpha of the facet tilts = roughness^2, Beckmann alpha_c of one true crystal's
+    facet lobe: tan(glint angle) / sqrt(ln 2))."""
+    alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
+    return alpha, b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
+
+
+def _crystal_level(b: _Builder, p, lattice, normal, rays, alphas):
     """The crystal's level of detail s (core.lod) and 2^-s: s is 0 for crystals of at least
     "Crystal LOD" pixels; farther, 2^s x 2^s lattice cells merge. ``lattice``: the position in
-    cell units; ``rays``: (V, the empirical glint cone's axis)."""
+    cell units; ``rays``: (V, the empirical glint cone's axis); ``alphas``: _facet_alphas."""
     v, axis = rays
+    alpha, alpha_c0 = alphas
     b.section()
     distance = b.node("ShaderNodeCameraData").outputs["View Distance"]
     per_metre = b.node("ShaderNodeSeparateXYZ")
@@ -652,8 +662,6 @@ def _crystal_level(b: _Builder, p, lattice, normal, rays):
         "MULTIPLY", b.math("MULTIPLY", p["Crystal LOD"], 2.0), b.math("SQRT", p["Crystal Density"])
     )
     ratio = b.math("MULTIPLY", width, per_width)  # constants folded: one node per pixel
-    alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
-    alpha_c0 = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
     phys = b.math(
         "LOGARITHM",
         b.math(
@@ -721,13 +729,14 @@ def _smith_lambda(b: _Builder, cos_n, alpha2):
     )
 
 
-def _physical_facets(b: _Builder, p, frame, crystal, shrink):
+def _physical_facets(b: _Builder, p, frame, crystal, alphas, shrink):
     """Ice facets: (facet normal, lobe mask in [0, 1], closure of the snow with its facets).
 
     ``frame`` is (normal, V, L, H), ``crystal`` (its random unit vector, its slope random u,
-    keep, sunward), ``shrink`` 2^-s of its level s. The facet of a kept crystal is tilted
-    from ``normal`` towards the tangent direction of the crystal's random unit vector by a
-    GGX-distributed angle, tan theta = alpha_s sqrt(u / (1 - u)); other crystals lie flat.
+    keep, sunward), ``alphas`` _facet_alphas, ``shrink`` 2^-s of its level s. The facet of a
+    kept crystal is tilted from ``normal`` towards the tangent direction of the crystal's
+    random unit vector by a GGX-distributed angle, tan theta = alpha_s sqrt(u / (1 - u));
+    other crystals lie flat.
     Each facet reflects through a Beckmann lobe (no long tails: a nearly flat crystal face) of
     alpha_c = tan(glint angle) / sqrt(ln 2), so its half width at half maximum is the glint
     angle; a crystal of level of detail s has
@@ -739,9 +748,8 @@ def _physical_facets(b: _Builder, p, frame, crystal, shrink):
     """
     normal, v, light, half = frame
     sphere, r_slope, keep, sunward = crystal
+    alpha, alpha_c0 = alphas
     b.section()
-    alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
-    alpha_c0 = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
     alpha_c = b.math("DIVIDE", alpha_c0, shrink)
     a2c = b.math("MULTIPLY", alpha_c, alpha_c)
     alpha_s = b.math(
