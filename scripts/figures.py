@@ -379,10 +379,7 @@ def _cli_render(cli, args) -> None:
 def crystal_lod(q: Quality, out: str, hero_args: list[str]) -> str:
     """The hero shot without bloom, with the crystal level of detail (core.lod) and without:
     whole frames, and the far snow enlarged 3x (nearest pixels) where it matters."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.image
+    import matplotlib.image  # the Agg backend: make() chose it
     import matplotlib.pyplot as plt
     import render as cli
 
