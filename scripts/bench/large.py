@@ -8,7 +8,8 @@ memory before the phase (the mesh itself), in MB; ``compute_*`` counts up to the
 progress update (the maths and the mesh reads; after it the operator writes the attributes
 and, on a first Apply, builds the shader). ``longest_stage_s`` is the longest time
 between two progress updates (or the start or the end): how long Escape may wait in the UI;
-``longest_stage_at`` is the share of the work reported just before it.
+``longest_stage_at`` is the share of the work reported just before it; ``peak_at`` the share
+reported before the stage that reached the memory peak.
 
     python -m scripts.bench.large [--quick] [--16m]
 """

@@ -77,6 +77,8 @@ def phase(name: str, action, out: dict):
     stamps = [start] + [t for t, _ in updates] + [end]
     shares = [0.0] + [share for _, share in updates] + [1.0]
     gap = int(np.argmax(np.diff(stamps)))
+    stage_peaks = [*peaks, status()["VmHWM"]]  # per stage: the peak since the update before
+    worst = int(np.argmax(stage_peaks))
     out[name] = {
         "seconds": round(end - start, 2),
         "rss_before_mb": round(before),
@@ -87,6 +89,8 @@ def phase(name: str, action, out: dict):
         "progress_updates": len(updates),
         "longest_stage_s": round(float(np.diff(stamps).max(initial=0.0)), 2),
         "longest_stage_at": round(float(shares[gap]), 3),
+        # the share done when the stage holding the memory peak began
+        "peak_at": round(float(shares[worst]), 3),
         "cpu_seconds": round(time.process_time() - cpu, 2),
     }
     return result

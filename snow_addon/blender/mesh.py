@@ -160,14 +160,25 @@ def world_geometry(
 def points_inwards(vertices: np.ndarray, triangles: np.ndarray) -> bool:
     """True for a closed, consistently wound mesh whose normals point inwards (its signed
     volume is negative). Open meshes have no inside: False. Summed over triangle chunks."""
+    return surface.finish(points_inwards_steps(vertices, triangles))
+
+
+def points_inwards_steps(vertices: np.ndarray, triangles: np.ndarray):
+    """:func:`points_inwards` in steps: yields the share done after each chunk of triangles
+    (and of the boundary check, which only a negative volume needs); returns the bool."""
     volume = 0.0  # 6 x: the sum of p0 . (p1 x p2)
-    for start in range(0, len(triangles), _CHUNK):
+    m = len(triangles)
+    for start in range(0, m, _CHUNK):
         tt = triangles[start : start + _CHUNK].T.astype(np.intp)
         x, y, z = (c[tt] for c in vertices.T)
         volume += float(np.dot(x[0], y[1] * z[2] - z[1] * y[2]))
         volume += float(np.dot(y[0], z[1] * x[2] - x[1] * z[2]))
         volume += float(np.dot(z[0], x[1] * y[2] - y[1] * x[2]))
-    return volume < 0.0 and not curvature.boundary_vertices(vertices, triangles).any()
+        yield 0.5 * min(start + _CHUNK, m) / m
+    if not volume < 0.0:
+        return False
+    boundary = yield from curvature.scaled(curvature.boundary_steps(vertices, triangles), 0.5, 1.0)
+    return not boundary.any()
 
 
 def metres_per_unit(scene: bpy.types.Scene | None) -> float:
@@ -214,7 +225,8 @@ def snow_value_steps(
     if notes is not None:
         if note:
             notes.append(note)
-        if points_inwards(vertices, triangles):
+        inwards = yield from curvature.scaled(points_inwards_steps(vertices, triangles), 0.97, 1.0)
+        if inwards:
             notes.append(
                 f"'{obj.name}': its normals point inwards, so its bumps count as hollows "
                 "(Mesh > Normals > Recalculate Outside, then Recompute Curvature)"

@@ -36,6 +36,7 @@ _TRIANGLE_CHUNK = 1 << 14  # triangles per chunk: keeps the per-corner temporari
 _CHUNK = 1 << 18  # candidate entries per vertex chunk of the ring search (cache sized)
 _ENTRY_CHUNK = 1 << 20  # neighbour entries per chunk of the smoothing
 _STEP = 1 << 19  # work items (neighbour entries, ring candidates) between two yields
+_STEP_KEYS = 1 << 22  # edge keys between two yields of the adjacency's cheap passes
 _TRIANGLE_STEP = 1 << 17  # triangles between two yields (each costs ~100 array operations)
 _RING_STEP = 1 << 14  # vertices between two yields of the quadric (a few dozen candidates each)
 _TABLE_DEGREE = 8  # up to this vertex degree the quadric's rings come from a padded table
@@ -175,7 +176,13 @@ def mixed_areas(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 def boundary_vertices(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Bool (n,): vertices whose triangle fan is open (a mesh boundary) or inconsistently
     wound; there the Meyer kH is the normal component of K only. Isolated vertices: False."""
-    return finish(_corner_sums(prepare(vertices, triangles), _turn_terms, 1))[0] != 0
+    return finish(boundary_steps(vertices, triangles))
+
+
+def boundary_steps(vertices: np.ndarray, triangles: np.ndarray) -> Steps:
+    """:func:`boundary_vertices` in chunks: yields the share done, returns the bool (n,)."""
+    sums = yield from _corner_sums(prepare(vertices, triangles), _turn_terms, 1)
+    return sums[0] != 0
 
 
 def relative_height(
@@ -205,6 +212,10 @@ def relative_height_steps(mesh: Prepared, normals: np.ndarray, iterations: int =
     if n.shape != (mesh.n, 3) or not np.all(np.isfinite(n)):
         raise ValueError(f"normals must be finite with the vertices' shape {(mesh.n, 3)}")
     ptr, nbr = yield from scaled(mesh.adjacency_steps(), 0.0, 0.2)
+    table = _smoothing_table(ptr, nbr)
+    if table is not None:
+        out = yield from _table_height_steps(mesh, n, table, np.diff(ptr), iterations)
+        return out
     # x + iy as one complex array: one gather and one sum move two coordinates
     p = [mesh.vt[0] + 1j * mesh.vt[1], mesh.vt[2].copy()]
     q = [np.empty_like(x) for x in p]
@@ -217,11 +228,77 @@ def relative_height_steps(mesh: Prepared, normals: np.ndarray, iterations: int =
             done += int(ptr[hi] - ptr[lo])
             yield 0.2 + 0.8 * done / total
         p, q = q, p
-    out = (mesh.vt[0] - p[0].real) * n[:, 0]
-    out += (mesh.vt[1] - p[0].imag) * n[:, 1]
-    out += (mesh.vt[2] - p[1]) * n[:, 2]
+    return _height(mesh, p, n)
+
+
+def _height(mesh: Prepared, p: list, n: np.ndarray) -> np.ndarray:
+    """h = (v - smoothed) . n in the mesh's units from the smoothed coordinates ``p`` ([x + iy,
+    z] or [x, y, z]; their first mesh.n entries)."""
+    x, y, z = (p[0].real, p[0].imag, p[1]) if len(p) == 2 else p
+    out = (mesh.vt[0] - x[: mesh.n]) * n[:, 0]
+    out += (mesh.vt[1] - y[: mesh.n]) * n[:, 1]
+    out += (mesh.vt[2] - z[: mesh.n]) * n[:, 2]
     out *= mesh.scale
     return out
+
+
+def _smoothing_table(ptr: np.ndarray, nbr: np.ndarray) -> np.ndarray | None:
+    """(d, n) int32: row k holds each vertex's k-th edge neighbour, n (a zero entry appended
+    to the coordinates) past its degree; d the most any vertex has. None above _TABLE_DEGREE
+    or for n >= 2^31 (the CSR path smooths those)."""
+    n = len(ptr) - 1
+    width = int(np.diff(ptr).max(initial=0))
+    if not 0 < width <= _TABLE_DEGREE or n >= 2**31 - 1:
+        return None
+    table = np.empty((width, n), dtype=np.int32)
+    for lo in range(0, n, _STEP):
+        hi = min(lo + _STEP, n)
+        first, degree = ptr[lo:hi], np.diff(ptr[lo : hi + 1])
+        for k in range(width):
+            row = table[k, lo:hi]
+            row[:] = n
+            has = np.flatnonzero(degree > k)
+            row[has] = nbr[first[has] + k]
+    return table
+
+
+def _table_height_steps(mesh: Prepared, n, table, degree, iterations: int) -> Steps:
+    """The smoothing of :func:`relative_height_steps` with the neighbours of a padded
+    ``table`` (see :func:`_smoothing_table`): per chunk of vertices, d gathers and sums of
+    whole rows instead of a segmented sum; the padding gathers a zero."""
+    size = mesh.n
+    p = [np.zeros(size + 1) for _ in range(3)]  # x, y, z; entry n is 0
+    for x, v in zip(p, mesh.vt, strict=True):
+        x[:size] = v
+    q = [np.zeros_like(x) for x in p]
+    isolated = np.flatnonzero(degree == 0)
+    divisor = np.maximum(degree, 1).astype(np.float64)
+    step = max(1, _ENTRY_CHUNK // len(table))
+    total = max(iterations * size, 1)
+    done = 0
+    for _ in range(iterations):
+        for lo in range(0, size, step):
+            hi = min(lo + step, size)
+            for x, y in zip(p, q, strict=True):
+                _smooth_rows(x, y[lo:hi], table[:, lo:hi], divisor[lo:hi], x[lo:hi])
+            if len(isolated):
+                keep = isolated[(isolated >= lo) & (isolated < hi)]
+                for x, y in zip(p, q, strict=True):
+                    y[keep] = x[keep]
+            done += hi - lo
+            yield 0.2 + 0.8 * done / total
+        p, q = q, p
+    return _height(mesh, p, n)
+
+
+def _smooth_rows(x, out, table, divisor, own) -> None:
+    """out = (own + sum of x over the table's rows / divisor) / 2."""
+    out[:] = np.take(x, table[0])
+    for row in table[1:]:
+        out += np.take(x, row)
+    out /= divisor
+    out += own
+    out *= 0.5
 
 
 def nearest_ring_neighbours(
@@ -457,35 +534,35 @@ def _edge_steps(t: np.ndarray, n: int) -> Steps:
             out <<= 32
             out |= np.maximum(a, b)
         yield 0.1 * (k + 1)
-    key.sort()
-    yield 0.5
+    key.sort()  # one numpy call (the longest stage of the adjacency)
+    yield 0.4
     selfless = not any(np.any(t[:, k] == t[:, _NEXT[k]]) for k in range(3))
-    key = _distinct_edges(key, selfless)
+    key = yield from scaled(_distinct_edges(key, selfless), 0.4, 0.5)
     below, above = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     for start in range(0, len(key), _STEP):
         part = key[start : start + _STEP]
         above += np.bincount(part >> 32, minlength=n)
         below += np.bincount(part & _LOW32, minlength=n)
+        yield 0.5 + 0.05 * min(start + _STEP, len(key)) / max(len(key), 1)
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(below + above, out=ptr[1:])
     nbr = np.empty(ptr[-1], dtype=np.int32)
-    yield 0.6
-    _place(nbr, key, ptr[:-1] + below - (np.cumsum(above) - above))  # after the lower ones
+    yield from scaled(_place(nbr, key, ptr[:-1] + below - (np.cumsum(above) - above)), 0.55, 0.65)
     for start in range(0, len(key), _STEP):
         part = key[start : start + _STEP]
         np.bitwise_or(part << 32, part >> 32, out=part)
     yield 0.7
     key.sort()
     yield 0.9
-    _place(nbr, key, ptr[:-1] - (np.cumsum(below) - below))
+    yield from scaled(_place(nbr, key, ptr[:-1] - (np.cumsum(below) - below)), 0.9, 1.0)
     return ptr, nbr
 
 
-def _distinct_edges(key: np.ndarray, selfless: bool) -> np.ndarray:
+def _distinct_edges(key: np.ndarray, selfless: bool) -> Steps:
     """The distinct keys of a sorted key array other than self edges (lo == hi; there are none
     where ``selfless``), compacted in place at its front chunk by chunk (the writes never pass
-    the reads); a view is returned."""
-    kept, last = 0, None
+    the reads), in steps; a view is returned."""
+    kept, last, since = 0, None, 0
     for start in range(0, len(key), _STEP):
         part = key[start : start + _STEP]
         keep = np.empty(len(part), dtype=bool)
@@ -497,16 +574,27 @@ def _distinct_edges(key: np.ndarray, selfless: bool) -> np.ndarray:
         values = part[keep]
         key[kept : kept + len(values)] = values
         kept += len(values)
+        since += len(part)
+        if since >= _STEP_KEYS:
+            since = 0
+            yield min(start + _STEP, len(key)) / len(key)
     return key[:kept]
 
 
-def _place(nbr: np.ndarray, key: np.ndarray, first: np.ndarray) -> None:
-    """nbr[first[a] + rank of the key among those of a] = b for the sorted keys a << 32 | b."""
+def _place(nbr: np.ndarray, key: np.ndarray, first: np.ndarray) -> Steps:
+    """nbr[first[a] + rank of the key among those of a] = b for the sorted keys a << 32 | b;
+    yields the share done."""
+    since = 0
     for start in range(0, len(key), _STEP):
         part = key[start : start + _STEP]
         slot = first[part >> 32]
         slot += np.arange(start, start + len(part))
         nbr[slot] = part & _LOW32
+        since += len(part)
+        if since >= _STEP_KEYS:
+            since = 0
+            yield min(start + _STEP, len(key)) / len(key)
+    yield 1.0
 
 
 def _entry_ranges(ptr: np.ndarray) -> list[tuple[int, int]]:
