@@ -239,6 +239,7 @@ class SNOW_OT_add_surface(bpy.types.Operator, AddObjectHelper):
         return self.execute(context)
 
     def execute(self, context):
+        properties.clamp_resolution(self)  # a tileable type's fewest vertices, as the sidebar
         settings = properties.surface_settings(self)
         with progress(context, 2) as step:
             try:
@@ -499,14 +500,14 @@ class SNOW_OT_rebuild_surface(bpy.types.Operator):
         obj = context.active_object
         try:
             with progress(context, 1):
-                snow_scene.rebuild_surface(
-                    obj, properties.surface_settings(obj.snow_illumination.surface)
-                )
+                notes = properties.rebuild_surface(obj)  # its tracks pressed in again
         except ValueError as exc:
             self.report({"ERROR"}, f"'{obj.name}' not rebuilt: {exc}")
             return {"CANCELLED"}
         obj.snow_illumination.pending = "NONE"
         self.report({"INFO"}, f"Rebuilt '{obj.name}': {len(obj.data.vertices):,} vertices")
+        if notes:
+            self.report({"WARNING"}, "; ".join(notes))
         return {"FINISHED"}
 
 
@@ -761,8 +762,8 @@ class SNOW_OT_add_cover(bpy.types.Operator):
 
 class SNOW_OT_press_tracks(bpy.types.Operator):
     """Press the selected curves' tracks (skis, sledge, path or footprints) into the active
-    snow object and recompute its curvature (rebuilding a surface from its settings loses
-    them)"""
+    snow object and recompute its curvature (a snow surface keeps them: a rebuild from its
+    settings presses them again along the curves)"""
 
     bl_idname = "snow.press_tracks"
     bl_label = "Press Tracks"
@@ -771,12 +772,7 @@ class SNOW_OT_press_tracks(bpy.types.Operator):
     kind: EnumProperty(
         name="Track",
         description="What made the track",
-        items=[
-            ("ski", "Skis", "Two smooth furrows 22 cm apart"),
-            ("sledge", "Sledge", "Two narrow runners 45 cm apart"),
-            ("path", "Path", "One wide, deep trodden furrow"),
-            ("footprints", "Footprints", "Sharp-edged prints, left and right of the curve"),
-        ],
+        items=properties.TRACK_KINDS,
         default="ski",
     )
     depth: FloatProperty(
@@ -820,13 +816,16 @@ class SNOW_OT_press_tracks(bpy.types.Operator):
             own, depth=self.depth or own.depth, width=self.width or own.width
         )
         settings = properties.surface_settings(obj.snow_illumination.surface)
+        curves = self._curves(context)
         try:
             moved = blender_tracks.press_tracks(
-                obj, self._curves(context), track, settings.curvature, settings.seed
+                obj, curves, track, settings.curvature, settings.seed
             )
         except ValueError as exc:
             self.report({"ERROR"}, f"No tracks pressed: {exc}")
             return {"CANCELLED"}
+        if obj.snow_illumination.is_snow_surface:  # rebuilt from its settings: press again
+            properties.record_tracks(obj, curves, self.kind, track)
         self.report({"INFO"}, f"Tracks pressed into '{obj.name}': {moved:,} vertices moved")
         return {"FINISHED"}
 

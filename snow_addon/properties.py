@@ -26,6 +26,7 @@ import time
 import bpy
 from bpy.props import (
     BoolProperty,
+    CollectionProperty,
     EnumProperty,
     FloatProperty,
     FloatVectorProperty,
@@ -36,9 +37,11 @@ from bpy.props import (
 
 from .blender import compositor, drivers, shader
 from .blender import scene as snow_scene
+from .blender import tracks as blender_tracks
 from .blender.materials import snow_node
-from .core import bloom, fields, names, params, snow_optics, surface
+from .core import bloom, fields, names, params, snow_optics, snowfield, surface
 from .core import cover as core_cover
+from .core import tracks as core_tracks
 
 # -- shading parameters: material.snow_illumination -----------------------------------------
 
@@ -172,8 +175,21 @@ def updates_suspended():
 LIVE_VERTEX_LIMIT = 100_000
 
 
+def clamp_resolution(source) -> bool:
+    """Raise the resolution of ``source`` (surface settings or Add Snow Surface) to the chosen
+    type's minimum (core.snowfield.MIN_RESOLUTION for a tileable type; the slider's 2 is the
+    Thesis field's), as the slider clamps at its own minimum. Returns whether it changed."""
+    if source.surface_type == "thesis" or source.resolution >= snowfield.MIN_RESOLUTION:
+        return False
+    with updates_suspended():
+        source.resolution = snowfield.MIN_RESOLUTION
+    return True
+
+
 def _terrain_changed(self, context):
     obj = self.id_data
+    if not _suspended:
+        clamp_resolution(self)  # a tileable type dragged below its minimum: the minimum
     if (
         _suspended
         or not isinstance(obj, bpy.types.Object)
@@ -183,7 +199,7 @@ def _terrain_changed(self, context):
     if self.resolution**2 > LIVE_VERTEX_LIMIT:
         obj.snow_illumination.pending = "SURFACE"
         return
-    if _report_errors(obj, snow_scene.rebuild_surface):
+    if _report_errors(obj, _rebuild):
         obj.snow_illumination.pending = "NONE"
 
 
@@ -241,6 +257,13 @@ def _seed_changed(self, context):
         _terrain_changed(self, context)
     else:
         _curvature_changed(self, context)
+
+
+def _rebuild(obj, settings) -> None:
+    """Rebuild a surface from a setting's update callback: the notes (tracks left out) are
+    printed, as an update callback cannot report."""
+    for note in rebuild_surface(obj, settings):
+        print(f"Snow: '{obj.name}': {note}")
 
 
 def _report_errors(obj, service) -> bool:
@@ -313,14 +336,15 @@ def settings_values(source, rows) -> dict:
 
 # -- surface and curvature settings -----------------------------------------------------------
 
-#: the product surface (renders look better with drifts): the defaults of the properties
-_SURFACE = snow_scene.DRIFTED_SURFACE
+#: the product surface (wind-packed ripples and drifts, chosen by rendering every type under a
+#: low sun): the defaults of the sidebar's settings and of Add Snow Surface
+_SURFACE = snow_scene.PRODUCT_SURFACE
 
 
 def surface_fields(operator: bool = False) -> dict:
     """The properties of core.fields.SURFACE_FIELDS for SnowSurfaceSettings (with the rebuild
     and recompute callbacks) or, ``operator=True``, for Add Snow Surface (not remembered
-    between runs, so each starts from the panel's settings). Defaults: DRIFTED_SURFACE."""
+    between runs, so each starts from the panel's settings). Defaults: PRODUCT_SURFACE."""
 
     def extra(row):
         if operator:
@@ -361,6 +385,82 @@ def copy_surface(source, target) -> None:
             setattr(target, key, getattr(source, key))
 
 
+# -- tracks pressed into a snow surface: kept through rebuilds --------------------------------
+
+#: Press Tracks' kinds: core.tracks.PRESETS keys (EnumProperty rows)
+TRACK_KINDS = (
+    ("ski", "Skis", "Two smooth furrows 22 cm apart"),
+    ("sledge", "Sledge", "Two narrow runners 45 cm apart"),
+    ("path", "Path", "One wide, deep trodden furrow"),
+    ("footprints", "Footprints", "Sharp-edged prints, left and right of the curve"),
+)
+
+
+class SnowTrackCurve(bpy.types.PropertyGroup):
+    """A curve a track was pressed along (``name``: the curve's name then)."""
+
+    curve: PointerProperty(
+        type=bpy.types.Object,
+        name="Curve",
+        description="The curve the track follows; pressed again where it is after a rebuild",
+    )
+
+
+class SnowTrackPress(bpy.types.PropertyGroup):
+    """One Press Tracks into a snow surface, pressed again after each rebuild of it."""
+
+    kind: EnumProperty(name="Track", items=TRACK_KINDS, default="ski")
+    depth: FloatProperty(name="Depth", description="How deep the snow was pressed", min=0.0)
+    width: FloatProperty(name="Width", description="Width of a furrow or a print", min=0.0)
+    curves: CollectionProperty(type=SnowTrackCurve)
+
+
+def record_tracks(obj, curves, kind: str, track) -> None:
+    """Remember on the snow surface ``obj`` that ``track`` (core.tracks.TrackSettings from the
+    preset ``kind``) was pressed along ``curves``, so a rebuild presses it again."""
+    press = obj.snow_illumination.tracks.add()
+    press.kind, press.depth, press.width = kind, track.depth, track.width
+    for curve in curves:
+        item = press.curves.add()
+        item.curve, item.name = curve, curve.name
+
+
+def pressed_tracks(obj) -> list[blender_tracks.Pressed]:
+    """The tracks pressed into ``obj``, in order, as plain records for blender.tracks."""
+    out = []
+    for press in obj.snow_illumination.tracks:
+        own = core_tracks.PRESETS[press.kind]
+        track = dataclasses.replace(
+            own, depth=press.depth or own.depth, width=press.width or own.width
+        )
+        curves = tuple(item.curve for item in press.curves)
+        out.append(blender_tracks.Pressed(curves, tuple(i.name for i in press.curves), track))
+    return out
+
+
+def forget_deleted_tracks(obj) -> None:
+    """Drop the records of deleted curves (and of presses left without a curve): their tracks
+    are gone from the rebuilt mesh, and the record no longer keeps the curve in the file."""
+    records = obj.snow_illumination.tracks
+    for i in reversed(range(len(records))):
+        curves = records[i].curves
+        for j in reversed(range(len(curves))):
+            if blender_tracks.is_gone(curves[j].curve):
+                curves.remove(j)
+        if not len(curves):
+            records.remove(i)
+
+
+def rebuild_surface(obj, settings=None) -> list[str]:
+    """Rebuild the snow surface ``obj`` from ``settings`` (default: its own) with its tracks
+    pressed in again (blender.scene.rebuild_surface); the records of deleted curves are
+    dropped. Returns the notes on tracks left out. ValueError: nothing changed."""
+    settings = surface_settings(obj.snow_illumination.surface) if settings is None else settings
+    notes = snow_scene.rebuild_surface(obj, settings, tuple(pressed_tracks(obj)))
+    forget_deleted_tracks(obj)
+    return notes
+
+
 class SnowObjectSettings(bpy.types.PropertyGroup):
     """What the add-on made of an object."""
 
@@ -374,6 +474,12 @@ class SnowObjectSettings(bpy.types.PropertyGroup):
         "rebuilt when its surface settings change",
     )
     surface: PointerProperty(type=SnowSurfaceSettings)
+    tracks: CollectionProperty(
+        type=SnowTrackPress,
+        name="Tracks",
+        description="Tracks pressed into the surface (Press Tracks), pressed again along their "
+        "curves whenever the surface is rebuilt from its settings",
+    )
     pending: EnumProperty(
         name="Pending Update",
         description="Settings changed on a mesh too large to follow them live",
@@ -502,6 +608,8 @@ def cover_settings(source) -> core_cover.CoverSettings:
 CLASSES = (
     SnowSurfaceSettings,
     SnowMaterialSettings,
+    SnowTrackCurve,
+    SnowTrackPress,
     SnowObjectSettings,
     SnowSceneSettings,
     SnowCoverSettings,

@@ -12,6 +12,7 @@ import bpy
 from . import menus, operators, presets, properties, socket_panels
 from .blender import compositor, cover, drivers, shader
 from .blender import scene as snow_scene
+from .blender import tracks as blender_tracks
 from .blender.materials import object_snow_material
 from .core import names, params, snowfield
 
@@ -108,6 +109,22 @@ class SNOW_PT_surface(_SubPanel, bpy.types.Panel):
             row.alert = obj.snow_illumination.pending == "SURFACE"
             row.operator("snow.rebuild_surface", icon="FILE_REFRESH")
         col.operator("snow.press_tracks", icon="CURVE_PATH")
+        if obj is not None:
+            _track_notes(col, obj)
+
+
+def _track_notes(layout, obj) -> None:
+    """What a rebuild presses again into the surface, and which curves are gone."""
+    curves = [item for press in obj.snow_illumination.tracks for item in press.curves]
+    if not curves:
+        return
+    gone = [item.name for item in curves if blender_tracks.is_gone(item.curve)]
+    kept = len(curves) - len(gone)
+    if kept:
+        many = "curve" if kept == 1 else "curves"
+        _explain(layout, f"Tracks along {kept} {many}: kept when rebuilt", "CURVE_PATH")
+    for name in gone:
+        _explain(layout, f"'{name}' deleted: its track goes at the next rebuild", "ERROR")
 
 
 class SNOW_PT_curvature(_SubPanel, bpy.types.Panel):

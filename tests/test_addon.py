@@ -188,15 +188,20 @@ def test_undo_and_redo_add_surface(addon):
 # -- surface settings rebuild in place -------------------------------------------------------
 
 
-def test_surface_settings_rebuild_the_mesh_in_place(addon):
-    obj = _surface(resolution=12)
+@pytest.mark.parametrize(
+    ("surface_type", "key", "value"),
+    [("thesis", "amplitude", 0.6), ("wind_packed", "relief", 0.1)],  # a knob the type reads
+)
+def test_surface_settings_rebuild_the_mesh_in_place(addon, surface_type, key, value):
+    obj = _surface(resolution=12, surface_type=surface_type)
     me, material = obj.data, obj.active_material
     meshes = len(bpy.data.meshes)
     obj.snow_illumination.surface.resolution = 9
     assert obj.data == me and len(me.vertices) == 81 and obj.active_material == material
     assert len(bpy.data.meshes) == meshes
     before = mesh.read_vertices(me)
-    obj.snow_illumination.surface.amplitude = 2.0 * obj.snow_illumination.surface.amplitude
+    assert getattr(obj.snow_illumination.surface, key) != pytest.approx(value)
+    setattr(obj.snow_illumination.surface, key, value)
     want, _, _ = snow_scene.surface_arrays(
         properties.surface_settings(obj.snow_illumination.surface)
     )
@@ -231,7 +236,7 @@ def _flat(settings) -> dict:
 def test_settings_tables_fill_every_field_with_the_dataclass_defaults(addon):
     scene = bpy.context.scene
     surface_got = _flat(properties.surface_settings(scene.snow_illumination.surface))
-    assert surface_got == _flat(snow_scene.DRIFTED_SURFACE)  # to float32 precision
+    assert surface_got == _flat(snow_scene.PRODUCT_SURFACE)  # to float32 precision
     cover_got = _flat(properties.cover_settings(scene.snow_cover))
     assert cover_got == _flat(core_cover.CoverSettings())
     # every settings field has a row; reference_radius comes from the normalisation choice
@@ -631,14 +636,17 @@ class RecordingLayout:
     UILayout's RNA: method, keyword names, icons, and that drawn properties, operators, menus
     and operator settings exist. Records what was drawn."""
 
-    def __init__(self, log: list, disabled: bool = False):
+    def __init__(self, log: list, disabled: bool = False, inactive: bool = False):
         object.__setattr__(self, "log", log)
         object.__setattr__(self, "disabled", disabled)
+        object.__setattr__(self, "inactive", inactive)  # greyed but editable (layout.active)
 
     def __setattr__(self, name, value):
         assert name in _LAYOUT.properties, f"UILayout has no attribute {name}"
         if name == "enabled" and not value:
             object.__setattr__(self, "disabled", True)
+        if name == "active" and not value:
+            object.__setattr__(self, "inactive", True)
         object.__setattr__(self, name, value)
 
     def __getattr__(self, name):
@@ -651,11 +659,11 @@ class RecordingLayout:
             if kwargs.get("icon", "NONE") != "NONE":
                 assert kwargs["icon"] in _ICONS, kwargs["icon"]
             if name in _SUBLAYOUTS:
-                return RecordingLayout(self.log, self.disabled)
+                return RecordingLayout(self.log, self.disabled, self.inactive)
             if name == "prop":
                 data, prop = args
                 assert prop in data.bl_rna.properties, f"{type(data).__name__}.{prop}"
-                self.log.append(("prop", data, prop, self.disabled))
+                self.log.append(("prop", data, prop, self.disabled, self.inactive))
             elif name == "operator":
                 module, op = args[0].split(".")
                 rna = getattr(getattr(bpy.ops, module), op).get_rna_type()  # KeyError: unknown
@@ -761,6 +769,29 @@ def test_panels_draw_in_object_mode(addon, user_dir):
     preset_ops = [e for e in log if e[0] == "operator" and e[1] == "snow.preset_apply"]
     assert len(preset_ops) == len(presets.builtin_presets()) + 1  # built-ins and the user one
     assert ui.preset_title(presets.builtin_presets()["epsilon_0_1"]) == "Epsilon -0.1 (Figure 23)"
+
+
+def test_the_surface_panel_greys_the_settings_the_type_does_not_read(addon):
+    from snow_addon.core import snowfield
+
+    obj = _surface()  # the default type: wind-packed
+    settings = obj.snow_illumination.surface
+    for surface_type, unread in (
+        ("wind_packed", snowfield.THESIS_KEYS),
+        ("thesis", snowfield.TYPE_KEYS),
+        ("sastrugi", snowfield.THESIS_KEYS),
+    ):
+        settings.surface_type = surface_type
+        with _sidebar_context():
+            log = _draw_all(bpy.context)
+        drawn = {
+            e[2]: e[4]
+            for e in log
+            if e[0] == "prop" and e[1] == settings and e[2] in properties.TERRAIN_KEYS
+        }
+        assert set(drawn) == set(properties.TERRAIN_KEYS)
+        assert {key for key, inactive in drawn.items() if inactive} == set(unread), surface_type
+        assert not any(e[3] for e in log if e[0] == "prop" and e[1] == settings)  # editable
 
 
 def test_panels_draw_in_edit_mode_with_mesh_actions_greyed(addon):

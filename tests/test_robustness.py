@@ -19,7 +19,7 @@ import snow_addon  # noqa: E402
 from snow_addon import operators, properties  # noqa: E402
 from snow_addon.blender import coverage, materials, mesh, shader  # noqa: E402
 from snow_addon.blender import scene as snow_scene  # noqa: E402
-from snow_addon.core import curvature, names, params, surface  # noqa: E402
+from snow_addon.core import curvature, names, params, snowfield, surface  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -693,9 +693,13 @@ def test_progress_moves_within_each_object(addon, monkeypatch):
 
 
 def test_surface_and_curvature_settings_are_clamped_to_safe_values(addon):
-    assert bpy.ops.snow.add_surface(resolution=1) == {"FINISHED"}  # clamped to the minimum 2
+    # the slider's minimum 2 is the Thesis field's; a tileable type takes at least 3
+    assert bpy.ops.snow.add_surface(resolution=1) == {"FINISHED"}  # the default type
+    assert len(bpy.context.active_object.data.vertices) == snowfield.MIN_RESOLUTION**2
+    assert_finite_snow(bpy.context.active_object)
+    assert bpy.ops.snow.add_surface(surface_type="thesis", resolution=1) == {"FINISHED"}
     obj = bpy.context.active_object
-    assert len(obj.data.vertices) == 4
+    assert len(obj.data.vertices) == 4  # clamped to the slider's minimum 2
     assert_finite_snow(obj)
     settings = obj.snow_illumination.surface
     settings.curvature_method = "quadric"

@@ -150,6 +150,23 @@ def test_types_are_seeded_bit_reproducible_and_tileable(kind):
     assert v.shape == (96 * 96, 3) and np.array_equal(tri, terrain.grid_triangles(96))
 
 
+@pytest.mark.parametrize("kind", ["fresh", "wind_packed", "sastrugi", "melt"])
+def test_types_work_at_the_smallest_resolutions_and_refuse_below(kind):
+    """A coarse tile is still a tile of the type (finite, seamless, not flat) down to
+    MIN_RESOLUTION; below it ValueError says the minimum."""
+    for r in range(snowfield.MIN_RESOLUTION, 9):
+        s = snowfield.FieldSettings(kind=kind, resolution=r, wind_direction=WIND)
+        v, tri = snowfield.height_field(s)
+        h = v[:, 2].reshape(r, r)
+        assert v.shape == (r * r, 3) and np.array_equal(tri, terrain.grid_triangles(r))
+        assert np.all(np.isfinite(h)) and np.ptp(h) > 1e-3, r
+        assert np.array_equal(h[0], h[-1]) and np.array_equal(h[:, 0], h[:, -1])
+    with pytest.raises(ValueError, match=f"at least {snowfield.MIN_RESOLUTION} vertices"):
+        snowfield.height_field(snowfield.FieldSettings(kind=kind, resolution=2))
+    v, _ = snowfield.height_field(snowfield.FieldSettings(kind="thesis", resolution=2))
+    assert v.shape == (4, 3)  # the Thesis field's minimum is terrain's, 2
+
+
 def test_types_differ(fields):
     shapes = {k: roughness.statistics(h, dx, WIND) for k, (h, dx) in fields.items()}
     for a in shapes:
@@ -333,14 +350,18 @@ def test_surface_types_through_the_sidebar_with_undo(addon):
     from snow_addon.blender import mesh
 
     bpy.ops.ed.undo_push(message="start")
-    assert bpy.ops.snow.add_surface("EXEC_DEFAULT", True, resolution=24) == {"FINISHED"}
+    added = bpy.ops.snow.add_surface("EXEC_DEFAULT", True, surface_type="thesis", resolution=24)
+    assert added == {"FINISHED"}
     obj = bpy.context.active_object
     thesis = mesh.read_vertices(obj.data)[:, 2]
     settings = obj.snow_illumination.surface
     settings.surface_type = "sastrugi"  # the sidebar: changes rebuild the surface in place
     bpy.ops.ed.undo_push(message="sastrugi")
+    wind = np.degrees(settings.wind_direction)  # the default's, 30 degrees
     want = snowfield.height_grid(
-        snowfield.FieldSettings(kind="sastrugi", resolution=24, size=settings.size)
+        snowfield.FieldSettings(
+            kind="sastrugi", resolution=24, size=settings.size, wind_direction=wind
+        )
     )
     z = mesh.read_vertices(bpy.context.active_object.data)[:, 2]
     np.testing.assert_allclose(z, want.ravel(), atol=1e-6)  # float32 vertices
@@ -356,16 +377,51 @@ def test_surface_types_through_the_sidebar_with_undo(addon):
     assert bpy.context.active_object.snow_illumination.surface.surface_type == "thesis"
 
 
-def test_add_snow_surface_takes_a_type_and_refuses_a_bad_one(addon):
+def test_add_snow_surface_takes_a_type_and_the_default_is_the_product_surface(addon):
     import bpy
 
     from snow_addon.blender import mesh
+    from snow_addon.blender import scene as snow_scene
 
     assert bpy.ops.snow.add_surface(surface_type="melt", resolution=16) == {"FINISHED"}
     obj = bpy.context.active_object
     want = snowfield.height_grid(snowfield.FieldSettings(kind="melt", resolution=16))
     np.testing.assert_allclose(mesh.read_vertices(obj.data)[:, 2], want.ravel(), atol=1e-6)
-    count = len(bpy.data.objects)
-    with pytest.raises(RuntimeError, match="at least 8 vertices"):
-        bpy.ops.snow.add_surface(surface_type="melt", resolution=4)
-    assert len(bpy.data.objects) == count
+    assert bpy.ops.snow.add_surface(resolution=16) == {"FINISHED"}  # the sidebar's defaults
+    product = snow_scene.PRODUCT_SURFACE
+    got = bpy.context.active_object.snow_illumination.surface
+    assert (got.surface_type, got.wind_direction) == (
+        product.surface_type,
+        pytest.approx(np.radians(product.wind_direction)),
+    )
+    want = snowfield.height_grid(
+        snowfield.FieldSettings(kind="wind_packed", resolution=16, wind_direction=30.0)
+    )
+    z = mesh.read_vertices(bpy.context.active_object.data)[:, 2]
+    np.testing.assert_allclose(z, want.ravel(), atol=1e-6)
+
+
+def test_a_tileable_type_below_its_minimum_resolution_takes_the_minimum(addon, capsys):
+    """The slider goes down to 2 (the Thesis field's minimum); a tileable type's is 3: Add Snow
+    Surface and the sidebar clamp to it as a slider clamps, instead of failing."""
+    import bpy
+
+    from snow_addon.blender import mesh
+
+    smallest = snowfield.MIN_RESOLUTION
+    assert bpy.ops.snow.add_surface(surface_type="melt", resolution=2) == {"FINISHED"}
+    obj = bpy.context.active_object
+    assert obj.snow_illumination.surface.resolution == smallest
+    want = snowfield.height_grid(snowfield.FieldSettings(kind="melt", resolution=smallest))
+    np.testing.assert_allclose(mesh.read_vertices(obj.data)[:, 2], want.ravel(), atol=1e-6)
+    settings = obj.snow_illumination.surface
+    settings.surface_type, settings.resolution = "thesis", 2  # the Thesis field takes 2
+    assert len(obj.data.vertices) == 4
+    settings.surface_type = "sastrugi"  # switching type raises it to the type's minimum
+    assert settings.resolution == smallest and len(obj.data.vertices) == smallest**2
+    settings.resolution = 2  # dragged below: stays at the minimum, rebuilt, no error
+    assert settings.resolution == smallest and len(obj.data.vertices) == smallest**2
+    assert "not updated" not in capsys.readouterr().out
+    scene_settings = bpy.context.scene.snow_illumination.surface  # for new surfaces: the same
+    scene_settings.resolution = 2
+    assert scene_settings.resolution == smallest

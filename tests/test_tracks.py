@@ -179,10 +179,157 @@ def test_press_tracks_operator_with_undo_and_poll_messages(addon):
     bpy.context.view_layer.objects.active = surface
     assert bpy.ops.snow.press_tracks("EXEC_DEFAULT", True, kind="path") == {"FINISHED"}
     pressed = mesh.read_vertices(bpy.context.active_object.data)
-    centre = np.abs(pressed[:, 1]) < 0.01
+    centre = np.abs(pressed[:, 1]) < 0.02  # the two rows either side of the curve (y = 0)
+    assert np.count_nonzero(centre) == 2 * 64
     path = tracks.PRESETS["path"]
-    np.testing.assert_allclose(pressed[centre, 2] - flat[centre, 2], -path.depth, atol=2e-3)
+    want = _furrow_depth(pressed[centre, 1], path)  # 1 mm short of the depth: 1.6 cm off
+    np.testing.assert_allclose(pressed[centre, 2] - flat[centre, 2], want, atol=1e-5)
     bpy.context.view_layer.objects.active = curve
     assert not bpy.ops.snow.press_tracks.poll()  # the curve itself is no snow
     bpy.ops.ed.undo()  # back to the surface as added (the curve came after that step)
     np.testing.assert_allclose(mesh.read_vertices(bpy.context.active_object.data), flat)
+
+
+# -- tracks kept through rebuilds ---------------------------------------------------------------
+
+
+def _furrow_depth(offset, track):
+    """core.tracks' one-lane furrow at ``offset`` (m) from the curve: -D (1 - (2t / w)^2)^2."""
+    u = 2.0 * np.abs(offset) / track.width
+    return np.where(u < 1, -track.depth * (1 - u * u) ** 2, 0.0)
+
+
+def _base(obj):
+    """The surface's vertices as its settings build it, without tracks."""
+    from snow_addon import properties
+    from snow_addon.blender import scene as snow_scene
+
+    settings = properties.surface_settings(obj.snow_illumination.surface)
+    return snow_scene.surface_arrays(settings)[0]
+
+
+def _assert_furrow(obj, y0, track):
+    """A one-lane furrow along y = y0 (a curve across the whole surface) at core.tracks' depth
+    over the surface its settings build, the snow attributes those of the pressed mesh."""
+    from snow_addon import properties
+    from snow_addon.blender import mesh
+    from snow_addon.core import names, surface
+
+    v, base = mesh.read_vertices(obj.data), _base(obj)
+    inside = np.abs(v[:, 1] - y0) < track.width / 2
+    assert np.count_nonzero(inside) >= 4 * round(np.sqrt(len(v)))  # rows of the trough
+    want = _furrow_depth(v[inside, 1] - y0, track)
+    np.testing.assert_allclose(v[inside, 2] - base[inside, 2], want, atol=1e-5)
+    settings = properties.surface_settings(obj.snow_illumination.surface)
+    values = surface.snow_attributes(
+        v, mesh.read_triangles(obj.data), settings.curvature, settings.seed
+    )
+    kh = mesh.read_attribute(obj.data, names.ATTR_MEAN_CURVATURE)
+    np.testing.assert_allclose(kh, values[names.ATTR_MEAN_CURVATURE], rtol=1e-4, atol=1e-3)
+
+
+def _press(bpy, surface, curve, kind):
+    bpy.context.view_layer.update()  # objects linked from Python get their view-layer base here
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o in (surface, curve))
+    bpy.context.view_layer.objects.active = surface
+    assert bpy.ops.snow.press_tracks("EXEC_DEFAULT", True, kind=kind) == {"FINISHED"}
+
+
+def test_tracks_are_pressed_again_when_the_surface_is_rebuilt_with_undo(addon):
+    import bpy
+
+    from snow_addon.blender import mesh
+
+    path = tracks.PRESETS["path"]
+    bpy.ops.ed.undo_push(message="start")
+    assert bpy.ops.snow.add_surface("EXEC_DEFAULT", True, resolution=64, size=2.0) == {"FINISHED"}
+    surface = bpy.context.active_object
+    _press(bpy, surface, _curve(bpy, [(-1.2, 0.0, 0.0), (1.2, 0.0, 0.0)]), "path")
+    surface = bpy.context.active_object
+    _assert_furrow(surface, 0.0, path)
+    pressed = mesh.read_vertices(surface.data)
+    surface.snow_illumination.surface.seed = 5  # the sidebar: rebuilt, the track pressed again
+    bpy.ops.ed.undo_push(message="seed")
+    assert not np.allclose(mesh.read_vertices(surface.data), pressed, atol=1e-3)  # new snow
+    _assert_furrow(surface, 0.0, path)
+    surface.snow_illumination.surface.resolution = 49
+    bpy.ops.ed.undo_push(message="resolution")
+    assert len(surface.data.vertices) == 49 * 49
+    _assert_furrow(surface, 0.0, path)
+    bpy.ops.ed.undo()  # back to seed 5 at 64 x 64, the track in
+    surface = bpy.context.active_object
+    assert len(surface.data.vertices) == 64 * 64 and surface.snow_illumination.surface.seed == 5
+    _assert_furrow(surface, 0.0, path)
+    bpy.ops.ed.undo()
+    bpy.ops.ed.undo()  # before Press Tracks: nothing to press again
+    surface = bpy.context.active_object
+    assert len(surface.snow_illumination.tracks) == 0
+    surface.snow_illumination.surface.seed = 6
+    np.testing.assert_allclose(mesh.read_vertices(surface.data), _base(surface), atol=1e-6)
+
+
+def test_a_deleted_track_curve_is_left_out_of_the_rebuild(addon, capsys):
+    import bpy
+    from test_addon import _draw_all, _sidebar_context
+
+    from snow_addon.blender import mesh
+
+    ski, path = tracks.PRESETS["ski"], tracks.PRESETS["path"]
+    assert bpy.ops.snow.add_surface(resolution=64, size=2.0) == {"FINISHED"}
+    surface = bpy.context.active_object
+    a = _curve(bpy, [(-1.2, -0.5, 0.0), (1.2, -0.5, 0.0)], name="Skis")
+    b = _curve(bpy, [(-1.2, 0.4, 0.0), (1.2, 0.4, 0.0)], name="Walk")
+    _press(bpy, surface, a, "ski")
+    _press(bpy, surface, b, "path")
+    b.location.y = 0.1  # the track follows its curve to where it is at the rebuild
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o == a)
+    assert bpy.ops.object.delete() == {"FINISHED"}  # the viewport's Delete
+    bpy.context.view_layer.objects.active = surface
+    with _sidebar_context():
+        log = _draw_all(bpy.context)
+    assert ("label", "'Skis' deleted: its track goes at the next rebuild", False) in log
+    assert ("label", "Tracks along 1 curve: kept when rebuilt", False) in log
+    capsys.readouterr()
+    surface.snow_illumination.surface.seed = 3  # rebuilt: no traceback, the deleted one left out
+    assert "track curve 'Skis' was deleted: its track is left out" in capsys.readouterr().out
+    _assert_furrow(surface, 0.5, path)
+    v, base = mesh.read_vertices(surface.data), _base(surface)
+    skis = np.abs(v[:, 1] + 0.5) < ski.gauge / 2 + ski.width  # where the skis were
+    np.testing.assert_allclose(v[skis, 2], base[skis, 2], atol=1e-6)
+    records = surface.snow_illumination.tracks
+    assert [[c.name for c in press.curves] for press in records] == [["Walk"]]  # forgotten
+    bpy.data.objects.remove(b)  # removed from the file: Rebuild Surface warns and rebuilds
+    bpy.context.view_layer.objects.active = surface
+    assert bpy.ops.snow.rebuild_surface() == {"FINISHED"}
+    assert "'Walk' was deleted" in capsys.readouterr().out
+    np.testing.assert_allclose(mesh.read_vertices(surface.data), _base(surface), atol=1e-6)
+    assert len(surface.snow_illumination.tracks) == 0
+
+
+def test_press_again_is_press_tracks_on_the_same_mesh(blank):
+    import bpy
+
+    from snow_addon.blender import mesh
+    from snow_addon.blender import tracks as btracks
+
+    v, tri, _ = grid(n=61)
+    obj = bpy.data.objects.new("Snow", mesh.new_mesh("Snow", v, tri))
+    blank.collection.objects.link(obj)
+    obj.location, obj.rotation_euler, obj.scale = (0.3, 0.1, 1.0), (0.0, 0.0, 0.4), (2.0, 2.0, 1.0)
+    curves = [
+        _curve(bpy, [(-0.9, 0.0, 1.0), (0.6, 0.2, 1.0)]),
+        _curve(bpy, [(0.0, -1.0, 1.0), (0.1, 1.0, 1.0)], name="Other"),
+    ]
+    feet = tracks.PRESETS["footprints"]
+    records = [
+        btracks.Pressed((curves[0],), ("Track",)),
+        btracks.Pressed((curves[1],), ("Other",), feet),
+    ]
+    again, notes = btracks.press_again(obj, mesh.read_vertices(obj.data), tri, records)
+    assert notes == []
+    btracks.press_tracks(obj, [curves[0]])
+    btracks.press_tracks(obj, [curves[1]], feet)
+    np.testing.assert_allclose(again, mesh.read_vertices(obj.data), atol=1e-6)
+    assert np.abs(again[:, 2]).max() > 0.03  # both tracks are in

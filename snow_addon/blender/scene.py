@@ -13,7 +13,7 @@ import numpy as np
 from mathutils import Vector
 
 from ..core import names, snowfield, surface, terrain
-from . import compat, drivers, mesh, shader
+from . import compat, drivers, mesh, shader, tracks
 
 SURFACE_NAME = "Snow Surface"
 SUN_NAME = "Snow Sun"
@@ -86,12 +86,16 @@ def surface_arrays(settings: SurfaceSettings):
     return vertices, triangles, terrain.planar_uv(vertices)
 
 
-def build_surface_mesh(settings: SurfaceSettings, me: bpy.types.Mesh | None = None):
-    """Create (or refill ``me`` with) the snow surface mesh with its snow attributes.
+def build_surface_mesh(settings: SurfaceSettings, me: bpy.types.Mesh | None = None, shape=None):
+    """Create (or refill ``me`` with) the snow surface mesh with its snow attributes;
+    ``shape(vertices, triangles)``, if given, returns the vertices reshaped before the snow
+    attributes are computed (tracks pressed in again).
 
     Everything is computed before any Blender data is touched: a ValueError changes nothing.
     """
     vertices, triangles, uv = surface_arrays(settings)
+    if shape is not None:
+        vertices = shape(vertices, triangles)
     values = surface.snow_attributes(vertices, triangles, settings.curvature, settings.seed)
     if me is None:
         me = mesh.new_mesh(SURFACE_NAME, vertices, triangles, uv)
@@ -101,11 +105,23 @@ def build_surface_mesh(settings: SurfaceSettings, me: bpy.types.Mesh | None = No
     return me
 
 
-def rebuild_surface(obj: bpy.types.Object, settings: SurfaceSettings) -> None:
+def rebuild_surface(
+    obj: bpy.types.Object, settings: SurfaceSettings, pressed: tuple = ()
+) -> list[str]:
     """Regenerate a snow surface's mesh in place from ``settings`` (datablock and materials
-    kept). Raises ValueError for bad settings or in Edit Mode, changing nothing."""
+    kept), with the tracks ``pressed`` into it (blender.tracks.Pressed, in order) pressed in
+    again along their curves. Returns notes on tracks left out (curves deleted since). Raises
+    ValueError for bad settings or in Edit Mode, changing nothing."""
     _require_object_mode(obj)
-    build_surface_mesh(settings, obj.data)
+    notes: list[str] = []
+
+    def shape(vertices, triangles):
+        vertices, left_out = tracks.press_again(obj, vertices, triangles, list(pressed))
+        notes.extend(left_out)
+        return vertices
+
+    build_surface_mesh(settings, obj.data, shape if pressed else None)
+    return notes
 
 
 def recompute_curvature(obj: bpy.types.Object, settings: SurfaceSettings) -> None:

@@ -49,6 +49,10 @@ DESCRIPTIONS = {
 THESIS_KEYS = ("amplitude", "smooth_passes", "drift_amplitude", "drift_scale")
 TYPE_KEYS = ("wind_direction", "feature_size", "relief", "age")
 
+#: fewest vertices per side of a tileable type (the Thesis field takes 2): its last row and
+#: column repeat the first, so 3 is the smallest tile with two heights per side
+MIN_RESOLUTION = 3
+
 #: crossover between the crystal and deposition regimes (m): the 1 cm scale break of Fassnacht
 #: et al. 2009 (Manes et al. 2008 give the concept, not a value we could find)
 CROSSOVER = 0.01
@@ -100,8 +104,11 @@ def resolved(settings: FieldSettings) -> FieldSettings:
     """``settings`` with the type's defaults filled in and everything checked."""
     if settings.kind not in TYPES:
         raise ValueError(f"unknown snow surface type {settings.kind!r}; one of {TYPES}")
-    if int(settings.resolution) < 8:
-        raise ValueError(f"resolution must be at least 8 vertices, got {settings.resolution}")
+    if settings.kind != "thesis" and int(settings.resolution) < MIN_RESOLUTION:
+        raise ValueError(
+            f"{LABELS[settings.kind]} needs a resolution of at least {MIN_RESOLUTION} vertices "
+            f"per side (a tile of 2 is one vertex repeated: flat), got {settings.resolution}"
+        )
     if not (np.isfinite(settings.size) and settings.size > 0):
         raise ValueError(f"size must be a positive number of metres, got {settings.size}")
     if settings.kind == "thesis":
