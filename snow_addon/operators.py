@@ -132,26 +132,27 @@ def _close(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.allclose(a, b, rtol=1e-6, atol=1e-9 * float(np.abs(a).max(initial=0.0))))
 
 
-def _stepped(steps, index: int, total: int):
+def _stepped(steps, index: int, total: int, upto: float = 1.0):
     """Yield the stage shares of ``steps`` as the share of ``total`` such jobs (this is number
-    ``index``); return its value."""
+    ``index``), times ``upto``; return its value."""
     while True:
         try:
             done = next(steps)
         except StopIteration as result:
             return result.value
-        yield (index + done) / max(total, 1)
+        yield upto * (index + done) / max(total, 1)
 
 
-def _compute(groups: list, settings_of, skipped: list, notes: list):
+def _compute(groups: list, settings_of, skipped: list, notes: list, upto: float = 1.0):
     """Stage generator: the snow values of each (owner, users) group, nothing written. Yields
-    the share done; returns [(owner, users, values)]. A ValueError skips the group."""
+    the share done (up to ``upto``); returns [(owner, users, values)]. A ValueError skips the
+    group."""
     out = []
     for index, (owner, users) in enumerate(groups):
         settings = settings_of(owner)
         try:
             steps = mesh.snow_value_steps(owner, settings.curvature, settings.seed, notes)
-            values = yield from _stepped(steps, index, len(groups))
+            values = yield from _stepped(steps, index, len(groups), upto)
         except ValueError as exc:
             also = ", ".join(f"'{o.name}'" for o in users if o is not owner)
             skipped.append(f"{exc} (its mesh is also used by {also})" if also else str(exc))
@@ -264,6 +265,10 @@ class SNOW_OT_add_surface(bpy.types.Operator, AddObjectHelper):
         return {"FINISHED"}
 
 
+#: Apply's shares done after the snow values, the material and the sky masks (the writes last)
+_APPLY_COMPUTED, _APPLY_MATERIAL, _APPLY_MASKS = 0.8, 0.85, 0.98
+
+
 class SNOW_OT_apply(_Stepped, bpy.types.Operator):
     """Compute the snow attributes on every selected mesh and give it the Snow material"""
 
@@ -306,7 +311,11 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                 else:
                     targets.append(obj)
             groups = _shared_meshes(targets, context.active_object, notes)
-            computed = yield from _compute(groups, lambda _obj: settings, skipped, notes)
+            # the maths, then the material and the sky masks as stages of their own (seconds
+            # each on millions of vertices, Escape checked between them), then the writes
+            computed = yield from _compute(
+                groups, lambda _obj: settings, skipped, notes, _APPLY_COMPUTED
+            )
             applied = [obj for _owner, users, _values in computed for obj in users]
             try:
                 if not computed:
@@ -314,9 +323,11 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                 snow_material()  # a clash with a user's node group: before any write
                 edge = math.degrees(self.angle), math.degrees(self.coverage_softness)
                 if self._coverage():
+                    yield _APPLY_MATERIAL
                     depsgraph = context.evaluated_depsgraph_get()
                     slope = coverage.steepest(*edge)
                     masks = coverage.coverage_masks(applied, depsgraph, self.coverage_mask, slope)
+                yield _APPLY_MASKS
             except (TypeError, ValueError) as exc:
                 self.report({"ERROR"}, f"Snow applied to nothing: {exc}")
                 return {"CANCELLED"}
