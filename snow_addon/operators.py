@@ -157,7 +157,9 @@ def _compute(groups: list, settings_of, skipped: list, notes: list, upto: float 
             also = ", ".join(f"'{o.name}'" for o in users if o is not owner)
             skipped.append(f"{exc} (its mesh is also used by {also})" if also else str(exc))
             continue
-        out.append((owner, users, values))
+        # as written (float32 attributes): half the memory held through the stages after this
+        out.append((owner, users, {k: v.astype(np.float32) for k, v in values.items()}))
+        del values
     return out
 
 

@@ -209,7 +209,9 @@ def rasterise_max(
     if out is None:
         out = np.full((grid.ny, grid.nx), -np.inf)
     p = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
-    tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    tris = np.asarray(triangles).reshape(-1, 3)
+    if tris.dtype != np.int32:  # int32 indices are used as they are (no 8-byte copy)
+        tris = tris.astype(np.int64, copy=False)
     lines = []  # per axis and vertex: the grid lines just below and just above it, and count
     for axis, origin, step, n in ((0, grid.x0, grid.hx, grid.nx), (1, grid.y0, grid.hy, grid.ny)):
         u = (p[:, axis] - origin) / step
@@ -903,7 +905,8 @@ def sky_exposure(
     triangles) pairs; at most ``cells`` cells along the mesh's longer side) where nothing lies
     above the vertex. Heights within the rise of a ``slope``-degree slope (the steepest that
     gets snow, below 90) over a cell diagonal count as the vertex's own surface."""
-    v, t = curvature._check_mesh(vertices, triangles)
+    index = np.int32 if np.size(vertices) < 3 * 2**31 else np.int64  # as mesh.object_shape
+    v, t = curvature._check_mesh(vertices, triangles, index)
     if not len(v):
         return np.zeros(0)
     lo, hi = v.min(axis=0), v.max(axis=0)

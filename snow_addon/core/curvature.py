@@ -204,9 +204,12 @@ def relative_height(
     return finish(relative_height_steps(mesh, normals, iterations))
 
 
-def relative_height_steps(mesh: Prepared, normals: np.ndarray, iterations: int = 8) -> Steps:
+def relative_height_steps(
+    mesh: Prepared, normals: np.ndarray, iterations: int = 8, last: bool = False
+) -> Steps:
     """:func:`relative_height` of a prepared mesh with the given unit normals, in chunks:
-    yields the share done, returns h (n,) in the mesh's length units."""
+    yields the share done, returns h (n,) in the mesh's length units. ``last``: nothing uses
+    the mesh's adjacency after this, so it is dropped once the smoothing table is built."""
     iterations = _whole(iterations, "iterations", 0)
     n = np.asarray(normals, dtype=np.float64)
     if n.shape != (mesh.n, 3) or not np.all(np.isfinite(n)):
@@ -214,7 +217,10 @@ def relative_height_steps(mesh: Prepared, normals: np.ndarray, iterations: int =
     ptr, nbr = yield from scaled(mesh.adjacency_steps(), 0.0, 0.2)
     table = _smoothing_table(ptr, nbr)
     if table is not None:
-        out = yield from _table_height_steps(mesh, n, table, np.diff(ptr), iterations)
+        degree = np.diff(ptr)
+        if last:
+            mesh._adjacency = ptr = nbr = None  # the CSR's memory, before the smoothing's
+        out = yield from _table_height_steps(mesh, n, table, degree, iterations)
         return out
     # x + iy as one complex array: one gather and one sum move two coordinates
     p = [mesh.vt[0] + 1j * mesh.vt[1], mesh.vt[2].copy()]

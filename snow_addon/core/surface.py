@@ -77,7 +77,7 @@ def snow_attribute_steps(
         after_curvature,
     )
     height = yield from curvature.scaled(
-        curvature.relative_height_steps(mesh, normals), after_curvature, after_height
+        curvature.relative_height_steps(mesh, normals, last=True), after_curvature, after_height
     )
     del mesh  # the rescaled copy and the adjacency: the crystals need neither
     scale = np.percentile(np.abs(height), 99.0) if height.size else 0.0
