@@ -50,9 +50,10 @@ def test_builtin_presets_exist_and_load():
 def test_thesis_preset_is_the_thesis():
     shading = presets.load_preset("thesis")["shading"]
     # exactly, floats included; but its glints are the thesis's unlit ones (issue 15), while
-    # every new material starts with lit glints
-    thesis_glints = {"thesis_glints": 1.0, "glint_intensity": 60.0}
-    assert shading == {**params.defaults(), **thesis_glints}
+    # every new material starts with lit glints, and it has no micro relief (the thesis found
+    # no model of the roughness, while new materials carry the measured one, issue 19)
+    thesis_only = {"thesis_glints": 1.0, "glint_intensity": 60.0, "relief_strength": 0.0}
+    assert shading == {**params.defaults(), **thesis_only}
     # the thesis's own numbers (snow-model.md sections 3-5), independent of params.py
     thesis = {
         "mu": 0.5,

@@ -71,6 +71,43 @@ def test_old_revision_is_upgraded_in_place_keeping_values(blank):
     assert any(n.bl_idname == "NodeGroupInput" for n in group.nodes)
 
 
+def _interface_layout(group):
+    """[(panel, [input socket names])] of the group's interface, in order."""
+    return [
+        (item.name, [i.name for i in item.interface_items if i.item_type == "SOCKET"])
+        for item in group.interface.items_tree
+        if item.item_type == "PANEL"
+    ]
+
+
+def test_inputs_are_grouped_into_the_sidebars_panels(blank):
+    """The material's inputs read like the sidebar: one interface panel per core.params panel,
+    in the table's order with its sockets in order, the driven inputs last in Advanced; a
+    flat group of an older revision (no panels) is regrouped on upgrade, values kept."""
+    mat = shader.ensure_material()
+    group = bpy.data.node_groups[shader.GROUP_NAME]
+    want = {}
+    for p in params.PARAMS:
+        want.setdefault(p.panel, []).append(p.socket)
+    want[shader.ADVANCED_PANEL] = [spec[0] for spec in shader.EXTRA_INPUTS]
+    assert _interface_layout(group) == list(want.items())
+    root = [i for i in group.interface.items_tree if i.parent.name == ""]
+    assert [i.item_type for i in root] == ["SOCKET"] * 2 + ["PANEL"] * len(want)  # outputs
+    # an older, flat group: every input moved out of its panel, the panels removed
+    shader.set_params(mat, {"mu": 0.3, "glint_angle": 0.05})
+    iface = group.interface
+    for item in [i for i in iface.items_tree if i.item_type == "SOCKET"]:
+        iface.move_to_parent(item, None, len(iface.items_tree))
+    for panel in [i for i in iface.items_tree if i.item_type == "PANEL"]:
+        iface.remove(panel)
+    assert _interface_layout(group) == []
+    group[shader.REV_KEY] = shader.SHADER_REV - 1
+    shader.ensure_material()
+    assert _interface_layout(group) == list(want.items())
+    assert shader.get_params(mat)["mu"] == pytest.approx(0.3)
+    assert shader.get_params(mat)["glint_angle"] == pytest.approx(0.05)
+
+
 #: graph_fingerprint of each shader revision's node group (the same on every Blender version).
 #: A graph change without a SHADER_REV bump fails here: bump it and add the new fingerprint.
 FINGERPRINTS = {
@@ -79,6 +116,7 @@ FINGERPRINTS = {
     7: "915fc15fea8024fb422d8b8a3e07a89d9a344e2e0a2c769bb2bf4fd983cc2675",  # facets mirror up
     8: "3a91f5445674addc9a45d8a4940fb1282fd68d691f4b61b8906390eab9ebe67e",  # world crystals
     9: "c242fa7c468628fdfe5f872fc9e6ff172284703c3e8a9a235da1a92d47bd547e",  # metric normal
+    10: "87831787a707d8dda61cfc6997426d2e3551fe110dbb9a0fcef5fa4a8b952557",  # measured relief
 }
 
 

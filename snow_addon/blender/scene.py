@@ -59,20 +59,27 @@ PRODUCT_SURFACE = SurfaceSettings(surface_type="wind_packed", wind_direction=30.
 SNOW_EXPOSURE = -1.0
 
 
+def field_settings(settings: SurfaceSettings) -> snowfield.FieldSettings | None:
+    """The core.snowfield settings of a typed surface (None for the Thesis field)."""
+    if settings.surface_type == "thesis":
+        return None
+    return snowfield.FieldSettings(
+        kind=settings.surface_type,
+        resolution=settings.resolution,
+        size=settings.size,
+        seed=settings.seed,
+        wind_direction=settings.wind_direction,
+        feature_size=settings.feature_size or None,
+        relief=settings.relief or None,
+        age=settings.age,
+    )
+
+
 def surface_arrays(settings: SurfaceSettings):
     """(vertices, triangles, uv) of the snow surface."""
-    if settings.surface_type != "thesis":
-        field_settings = snowfield.FieldSettings(
-            kind=settings.surface_type,
-            resolution=settings.resolution,
-            size=settings.size,
-            seed=settings.seed,
-            wind_direction=settings.wind_direction,
-            feature_size=settings.feature_size or None,
-            relief=settings.relief or None,
-            age=settings.age,
-        )
-        vertices, triangles = snowfield.height_field(field_settings)
+    typed = field_settings(settings)
+    if typed is not None:
+        vertices, triangles = snowfield.height_field(typed)
         return vertices, triangles, terrain.planar_uv(vertices)
     vertices, triangles = terrain.height_field(
         settings.resolution,
@@ -97,11 +104,17 @@ def build_surface_mesh(settings: SurfaceSettings, me: bpy.types.Mesh | None = No
     if shape is not None:
         vertices = shape(vertices, triangles)
     values = surface.snow_attributes(vertices, triangles, settings.curvature, settings.seed)
+    typed = field_settings(settings)
+    band = None if typed is None else snowfield.shader_band(typed)
     if me is None:
         me = mesh.new_mesh(SURFACE_NAME, vertices, triangles, uv)
     else:
         mesh.fill_mesh(me, vertices, triangles, uv)
     mesh.write_attributes(me, values)
+    if band is None:  # the Thesis field hands no band over: the material's relief
+        me.pop(names.RELIEF_BAND_KEY, None)
+    else:  # the shader's micro relief carries the texture the mesh cannot (blender.shader)
+        me[names.RELIEF_BAND_KEY] = (band.wavelength_max, band.rms)
     return me
 
 

@@ -38,7 +38,7 @@ from typing import NamedTuple
 
 import bpy
 
-from ..core import glitter, lod, params, physical
+from ..core import glitter, lod, params, physical, snowfield
 from ..core.names import (
     ATTR_CURVATURE,
     ATTR_GLINT_FACING,
@@ -49,6 +49,7 @@ from ..core.names import (
     MATERIAL_NAME,
     MATERIAL_TAG,
     NODE_NAME,
+    RELIEF_BAND_KEY,
     REV_KEY,
     SOCKET_CRYSTAL_SOURCE,
     SOCKET_DEBUG_OUTPUT,
@@ -61,7 +62,7 @@ from .nodes import NodeBuilder, vec
 __all__ = ["GLINT_AOV", "GROUP_NAME", "MATERIAL_NAME", "MATERIAL_TAG", "NODE_NAME", "REV_KEY"]
 
 #: Bump when the graph changes; older groups in a file are rebuilt in place on load/ensure.
-SHADER_REV = 9
+SHADER_REV = 10
 LIT_GLINTS_REV = 6  # the first revision whose "Glint Intensity" is a gain (lit glints)
 LEVEL_OFFSET = 1.0e6  # a crystal's cell of level s hashes as cell + (0, 0, s * LEVEL_OFFSET)
 #: W of the 4D white noises: COIN_W splits or merges a coarse cell, EXTRA_W draws the physical
@@ -69,13 +70,22 @@ LEVEL_OFFSET = 1.0e6  # a crystal's cell of level s hashes as cell + (0, 0, s * 
 #: these must differ from 1, 2 and each other to give independent numbers.
 COIN_W = 13.37
 EXTRA_W = 7.31
-BUMP_DISTANCE = 0.002  # m: the micro relief's bump height scale (Bump node "Distance")
+#: standard deviation of one octave of Blender's Perlin noise (Noise Texture, not
+#: normalised): a property of the renderer's noise, measured by rendering it (32k pixels)
+PERLIN_STD = 0.2317
+#: relative change of the micro-occlusion roughness per standard deviation of the relief,
+#: times "Roughness Noise"
+ROUGHNESS_SPREAD = 0.25
+#: debug term 8 emits 0.5 + this x the relief height (m): 1 per cm
+RELIEF_DEBUG_PER_M = 100.0
 #: Stand-in for "no bound" in a MINIMUM (the physical mode has no horizon limit on its level)
 NO_BOUND = 1e30
 #: Colour-ramp stops of a prism's dispersion colours (a ColorRamp holds at most 32 elements)
 PRISM_RAMP_STOPS = 24
 
 #: Sockets beside the model parameters: (name, socket type, default, min, max, description).
+#: the interface panel of the inputs the add-on drives (sun direction, pixel footprint, ...)
+ADVANCED_PANEL = "Advanced"
 EXTRA_INPUTS = (
     (
         SOCKET_SUN_DIRECTION,
@@ -107,9 +117,10 @@ EXTRA_INPUTS = (
         "NodeSocketFloat",
         0.0,
         0.0,
-        7.0,
+        8.0,
         "Emit one term instead of shading: 1 (k+1)/2, 2 I_is, 3 I_ss, 4 glint mask, "
-        "5 (1+V.L)/2, 6 crystal (mask, cell random, cell random), 7 crystal level of detail",
+        "5 (1+V.L)/2, 6 crystal (mask, cell random, cell random), 7 crystal level of detail, "
+        "8 0.5 + micro relief height in cm",
     ),
 )
 
@@ -337,7 +348,7 @@ def _interface_spec():
             p.panel,
         )
     for name, stype, default, lo, hi, desc in EXTRA_INPUTS:
-        yield name, stype, default, lo, hi, desc, "NONE", "Inputs"
+        yield name, stype, default, lo, hi, desc, "NONE", ADVANCED_PANEL
 
 
 def _sync_interface(group: bpy.types.ShaderNodeTree) -> None:
@@ -383,10 +394,29 @@ def _sync_interface(group: bpy.types.ShaderNodeTree) -> None:
         names = wanted_in if item.in_out == "INPUT" else wanted_out
         if item.name not in names:
             iface.remove(item)
-    for index, name in enumerate(wanted_in):
-        item = wanted_in[name]
-        if item.position != index:
-            iface.move(item, index)
+    _sync_panels(iface, wanted_in)
+
+
+def _sync_panels(iface, wanted_in: dict) -> None:
+    """Put each input socket into its interface panel (``core.params`` panel titles, in
+    first-use order, the first one open; ADVANCED_PANEL last, closed), in spec order, so the
+    material's inputs read like the sidebar. Panels no spec names are removed."""
+    panel_of = {name: spec[7] for spec in _interface_spec() for name in (spec[0],)}
+    titles = list(dict.fromkeys(panel_of.values()))
+    existing = {i.name: i for i in iface.items_tree if i.item_type == "PANEL"}
+    panels = {}
+    for order, title in enumerate(titles):
+        panel = existing.pop(title, None)
+        if panel is None:
+            panel = iface.new_panel(title, default_closed=order > 0)
+        panels[title] = panel
+    for name, item in wanted_in.items():
+        panel = panels[panel_of[name]]
+        iface.move_to_parent(item, panel, len(panel.interface_items))
+    for stale in existing.values():
+        iface.remove(stale)
+    for title in titles:  # the panels after the output sockets, in spec order
+        iface.move(panels[title], len(iface.items_tree))
 
 
 # -- graph --------------------------------------------------------------------------------
@@ -394,7 +424,9 @@ def _sync_interface(group: bpy.types.ShaderNodeTree) -> None:
 
 class Frame(NamedTuple):
     """The shading point (world space unless said): N, V (to the eye), L (to the sun), H,
-    V.L, normalised curvature k, camera ray?, object-space position and normal."""
+    V.L, normalised curvature k, camera ray?, object-space position and normal, world metres
+    per object unit along each object axis (_world_axis_lengths), the position in those
+    metres, and a pixel's width on the surface (m)."""
 
     normal: bpy.types.NodeSocket
     view: bpy.types.NodeSocket
@@ -405,6 +437,9 @@ class Frame(NamedTuple):
     is_camera: bpy.types.NodeSocket
     position: bpy.types.NodeSocket
     object_normal: bpy.types.NodeSocket
+    lengths: bpy.types.NodeSocket
+    metres: bpy.types.NodeSocket
+    pixel: bpy.types.NodeSocket
 
 
 class Albedo(NamedTuple):
@@ -416,6 +451,7 @@ class Relief(NamedTuple):
     normal: bpy.types.NodeSocket  # bumped normal
     detailed: bpy.types.NodeSocket  # Diffuse(albedo, bump, varied roughness)
     displacement: bpy.types.NodeSocket
+    height: bpy.types.NodeSocket  # the bump's height (m)
 
 
 class Crystals(NamedTuple):
@@ -482,7 +518,8 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
         b, p, frame, crystals, (mask.keep, glints.tint), albedo.albedo, relief.detailed
     )
     phys = _physical(b, p, frame, relief.normal, crystals, mask, glints.prism_pick)
-    terms = (frame.k, i_is, i_ss, b.lerp(mask.mask, phys.mask, p["Physical Mode"]), crystals)
+    any_mask = b.lerp(mask.mask, phys.mask, p["Physical Mode"])
+    terms = (frame.k, i_is, i_ss, any_mask, crystals, relief.height)
     empirical = (albedo.plain, lit.closure, glints, relief.displacement)
     _outputs(b, p, frame, empirical, phys, terms)
 
@@ -493,6 +530,7 @@ def _frame(b: NodeBuilder, p) -> Frame:
     v = geo.outputs["Incoming"]
     light = b.vmath("NORMALIZE", p[SOCKET_SUN_DIRECTION])
     coords = b.node("ShaderNodeTexCoord")
+    lengths = _world_axis_lengths(b)
     return Frame(
         normal=geo.outputs["Normal"],
         view=v,
@@ -503,6 +541,25 @@ def _frame(b: NodeBuilder, p) -> Frame:
         is_camera=b.node("ShaderNodeLightPath").outputs["Is Camera Ray"],
         position=coords.outputs["Object"],
         object_normal=coords.outputs["Normal"],
+        lengths=lengths,
+        metres=b.vmath("MULTIPLY", coords.outputs["Object"], lengths),
+        pixel=_pixel_width(b, p, geo.outputs["Normal"], v),
+    )
+
+
+def _pixel_width(b: NodeBuilder, p, normal, v):
+    """A pixel's width on the surface (m): the footprint per metre of view distance and the
+    orthographic one ("Pixel Footprint" x, y), stretched by 1 / sqrt(|N.V|) (core.lod)."""
+    distance = b.node("ShaderNodeCameraData").outputs["View Distance"]
+    per_metre = b.node("ShaderNodeSeparateXYZ")
+    b.feed(per_metre.inputs[0], p[SOCKET_PIXEL_FOOTPRINT])
+    cos_view = b.math(
+        "MAXIMUM", b.math("ABSOLUTE", b.vmath("DOT_PRODUCT", normal, v)), lod.COS_VIEW_MIN
+    )
+    return b.math(
+        "DIVIDE",
+        b.math("MULTIPLY_ADD", per_metre.outputs["X"], distance, per_metre.outputs["Y"]),
+        b.math("SQRT", cos_view),
     )
 
 
@@ -548,25 +605,59 @@ def _albedo(b: NodeBuilder, p, frame: Frame, i_is, i_ss) -> Albedo:
 
 
 def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
-    """Micro relief (bump or true displacement) and the varied micro-occlusion roughness."""
+    """Micro relief: the snow texture the mesh leaves to the shader (core.snowfield.shader_band:
+    wavelengths below the mesh's handover), as an fBm in world metres whose octaves gain
+    snowfield.RELIEF_ROUGHNESS (the measured fractal slope) and stop at the pixel, as a bump
+    (or true displacement) and as the varied micro-occlusion roughness.
+
+    The band's longest wavelength w and RMS height come from the mesh's RELIEF_BAND_KEY in
+    object units (a snow surface writes it), else w = 1 / "Relief Scale" and the measured
+    texture's RMS for it (snowfield.relief_fit); the height is times "Relief Strength"."""
     b.section()
-    relief_noise = b.node("ShaderNodeTexNoise")
-    b.feed(relief_noise.inputs["Vector"], frame.position)
-    b.feed(relief_noise.inputs["Scale"], p["Relief Scale"])
-    relief_noise.inputs["Detail"].default_value = 0.0  # one octave: bump evaluates it 3x
-    height = relief_noise.outputs["Fac"]
+    band = b.node("ShaderNodeSeparateXYZ")
+    source = b.node("ShaderNodeAttribute", attribute_type="OBJECT", attribute_name=RELIEF_BAND_KEY)
+    b.feed(band.inputs[0], source.outputs["Vector"])
+    has_band = b.math("GREATER_THAN", band.outputs["X"], 0.0)
+    unit = b.math("MULTIPLY", b.vmath("LENGTH", frame.lengths), 1.0 / math.sqrt(3.0))
+    fit_a, fit_b = snowfield.relief_fit()
+    longest = b.lerp(
+        b.math("DIVIDE", 1.0, p["Relief Scale"]),
+        b.math("MULTIPLY", band.outputs["X"], unit),
+        has_band,
+    )
+    rms = b.lerp(
+        b.math("MULTIPLY", b.math("POWER", longest, fit_b), fit_a),
+        b.math("MULTIPLY", band.outputs["Y"], unit),
+        has_band,
+    )
+    # all the band's octaves down to the smallest crystals, and those wider than two pixels
+    octaves = b.math("LOGARITHM", b.math("DIVIDE", longest, snowfield.TEXTURE_INNER), 2.0)
+    seen = b.math("LOGARITHM", b.math("DIVIDE", longest, b.math("MULTIPLY", frame.pixel, 2.0)), 2.0)
+    noise = b.node("ShaderNodeTexNoise", normalize=False)
+    b.feed(noise.inputs["Vector"], frame.metres)
+    b.feed(noise.inputs["Scale"], b.math("DIVIDE", 1.0, longest))
+    b.feed(noise.inputs["Detail"], b.math("MINIMUM", b.math("MAXIMUM", seen, 0.0), octaves))
+    noise.inputs["Roughness"].default_value = snowfield.RELIEF_ROUGHNESS
+    # the fBm of all the octaves has standard deviation PERLIN_STD sqrt(sum r^2i): unit noise
+    r2 = snowfield.RELIEF_ROUGHNESS**2
+    power_sum = b.math(
+        "DIVIDE", b.math("SUBTRACT", 1.0, b.math("POWER", r2, b.math("ADD", octaves, 1.0))), 1 - r2
+    )
+    unit_noise = b.math(
+        "DIVIDE", noise.outputs["Fac"], b.math("MULTIPLY", b.math("SQRT", power_sum), PERLIN_STD)
+    )
+    height = b.math("MULTIPLY", unit_noise, b.math("MULTIPLY", rms, p["Relief Strength"]))
     bump = b.node("ShaderNodeBump")
-    b.feed(bump.inputs["Strength"], p["Relief Strength"])
-    bump.inputs["Distance"].default_value = BUMP_DISTANCE
+    bump.inputs["Distance"].default_value = 1.0  # the height is in metres
     b.feed(bump.inputs["Height"], height)
-    varied = b.math(  # roughness x (1 + (noise - 0.5) 2 n), as noise 2 n + (1 - n)
+    varied = b.math(  # roughness x (1 + spread x noise x unit relief)
         "MULTIPLY",
         p["Rough Diffuse"],
         b.math(
             "MULTIPLY_ADD",
-            height,
-            b.math("MULTIPLY", p["Roughness Noise"], 2.0),
-            b.math("SUBTRACT", 1.0, p["Roughness Noise"]),
+            unit_noise,
+            b.math("MULTIPLY", p["Roughness Noise"], ROUGHNESS_SPREAD),
+            1.0,
         ),
         clamp=True,
     )
@@ -575,9 +666,10 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
     b.feed(detailed.inputs["Roughness"], varied)
     b.feed(detailed.inputs["Normal"], bump.outputs["Normal"])
     disp = b.node("ShaderNodeDisplacement")
-    b.feed(disp.inputs["Height"], height)
+    disp.inputs["Midlevel"].default_value = 0.0
+    b.feed(disp.inputs["Height"], unit_noise)
     b.feed(disp.inputs["Scale"], p["Displacement"])
-    return Relief(bump.outputs["Normal"], detailed.outputs[0], disp.outputs["Displacement"])
+    return Relief(bump.outputs["Normal"], detailed.outputs[0], disp.outputs["Displacement"], height)
 
 
 def _world_axis_lengths(b: NodeBuilder):
@@ -609,12 +701,10 @@ def _crystals(b: NodeBuilder, p, frame: Frame) -> Crystals:
     gives "Crystal Density" crystals per m^2 on every slope, independent of the mesh.
     """
     b.section()
-    lengths = _world_axis_lengths(b)
-    metres = b.vmath("MULTIPLY", frame.position, lengths)
-    lattice = b.vmath("SCALE", metres, scale=b.math("SQRT", p["Crystal Density"]))
+    lattice = b.vmath("SCALE", frame.metres, scale=b.math("SQRT", p["Crystal Density"]))
     axis = b.vmath("NORMALIZE", b.vlerp(frame.view, frame.half, p["Half-Vector Rule"]))
     alphas = _facet_alphas(b, p)
-    level, shrink = _crystal_level(b, p, lattice, frame.normal, (frame.view, axis), alphas)
+    level, shrink = _crystal_level(b, p, lattice, frame.normal, (frame.pixel, axis), alphas)
     cell = b.vmath(
         "MULTIPLY_ADD",
         vec(b, level),
@@ -624,7 +714,7 @@ def _crystals(b: NodeBuilder, p, frame: Frame) -> Crystals:
     noise = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="3D")
     b.feed(noise.inputs["Vector"], cell)
     # the surface's normal in the lattice's metric space: normals scale by 1 / axis length
-    metric_normal = b.vmath("NORMALIZE", b.vmath("DIVIDE", frame.object_normal, lengths))
+    metric_normal = b.vmath("NORMALIZE", b.vmath("DIVIDE", frame.object_normal, frame.lengths))
     cuts = b.vmath("DOT_PRODUCT", b.vmath("ABSOLUTE", metric_normal), (1.0, 1.0, 1.0))
     rnd = b.node("ShaderNodeSeparateColor")
     b.feed(rnd.inputs["Color"], noise.outputs["Color"])
@@ -828,9 +918,9 @@ def _outputs(b: NodeBuilder, p, frame, empirical, phys, terms) -> None:
 
 def _debug_terms(b: NodeBuilder, p, frame: Frame, terms):
     """(Emission of the term the "Debug Output" selector picks (params.DEBUG_TERMS), selector
-    on?). ``terms``: (k, I_is, I_ss, glint mask of the mode, Crystals)."""
+    on?). ``terms``: (k, I_is, I_ss, glint mask of the mode, Crystals, relief height m)."""
     b.section()
-    k, i_is, i_ss, any_mask, crystals = terms
+    k, i_is, i_ss, any_mask, crystals, relief = terms
     sel = p[SOCKET_DEBUG_OUTPUT]
     term = b.math("MULTIPLY", b.equals(sel, 1.0), b.math("MULTIPLY_ADD", k, 0.5, 0.5))
     for index, value in (
@@ -839,6 +929,7 @@ def _debug_terms(b: NodeBuilder, p, frame: Frame, terms):
         (4.0, any_mask),
         (5.0, b.math("MULTIPLY_ADD", frame.cos_vl, 0.5, 0.5)),
         (7.0, crystals.level),
+        (8.0, b.math("MULTIPLY_ADD", relief, RELIEF_DEBUG_PER_M, 0.5)),
     ):
         term = b.math("MULTIPLY_ADD", b.equals(sel, index), value, term)
     crystal_id = b.node("ShaderNodeCombineXYZ")
@@ -863,21 +954,11 @@ def _facet_alphas(b: NodeBuilder, p):
 def _crystal_level(b: NodeBuilder, p, lattice, normal, rays, alphas):
     """The crystal's level of detail s (core.lod) and 2^-s: s is 0 for crystals of at least
     "Crystal LOD" pixels; farther, 2^s x 2^s lattice cells merge. ``lattice``: the position in
-    cell units; ``rays``: (V, the empirical glint cone's axis); ``alphas``: _facet_alphas."""
-    v, axis = rays
+    cell units; ``rays``: (a pixel's width on the surface in m, the empirical glint cone's
+    axis); ``alphas``: _facet_alphas."""
+    width, axis = rays
     alpha, alpha_c0 = alphas
     b.section()
-    distance = b.node("ShaderNodeCameraData").outputs["View Distance"]
-    per_metre = b.node("ShaderNodeSeparateXYZ")
-    b.feed(per_metre.inputs[0], p[SOCKET_PIXEL_FOOTPRINT])
-    cos_view = b.math(
-        "MAXIMUM", b.math("ABSOLUTE", b.vmath("DOT_PRODUCT", normal, v)), lod.COS_VIEW_MIN
-    )
-    width = b.math(
-        "DIVIDE",
-        b.math("MULTIPLY_ADD", per_metre.outputs["X"], distance, per_metre.outputs["Y"]),
-        b.math("SQRT", cos_view),
-    )
     per_width = b.math(  # 2 pixels / cell edge: merged crystals are at least "Crystal LOD" px
         "MULTIPLY", b.math("MULTIPLY", p["Crystal LOD"], 2.0), b.math("SQRT", p["Crystal Density"])
     )

@@ -68,6 +68,9 @@ FOLLOW_MODIFIER_NAME = "Snow Follow Animation"  # its modifier on an object
 SOURCE_MATERIAL_KEY = "snow_source_material"
 #: on a snow cover: ID-property group {"0": object, ...} of the objects it covers
 COVER_INPUTS_KEY = "snow_cover_inputs"
+#: on a snow surface's mesh: (longest wavelength, RMS height) in object units of the snow
+#: texture the mesh leaves to the shader's micro relief (core.snowfield.shader_band)
+RELIEF_BAND_KEY = "snow_relief_band"
 
 # -- the project ---------------------------------------------------------------------------
 #: the user guide: blender_manifest.toml's ``website`` and the Snow panel's Help button

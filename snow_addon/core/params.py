@@ -297,22 +297,22 @@ PARAMS: tuple[Param, ...] = (
         "relief_strength",
         "Relief Strength",
         "Micro relief",
-        0.15,
-        0.0,
         1.0,
-        None,
-        "Strength of the crystal-scale bump",
-        "FACTOR",
+        0.0,
+        10.0,
+        (0.0, 3.0),
+        "Height of the micro relief: 1 = the measured roughness of snow (core.snowfield)",
     ),
     _f(
         "relief_scale",
         "Relief Scale",
         "Micro relief",
-        40.0,
+        1.0,
         0.01,
         1e4,
-        (1.0, 400.0),
-        "Frequency of the micro relief in 1/m",
+        (0.5, 100.0),
+        "1 / longest wave of the micro relief, 1/m, on meshes that carry none of the snow's "
+        "texture (a Snow Surface hands its own band over)",
     ),
     _f(
         "displacement",
@@ -322,7 +322,7 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         0.1,
         (0.0, 0.02),
-        "True displacement height in metres (Cycles; 0 = bump only)",
+        "RMS height of a true displacement by the relief in metres (Cycles; 0 = bump only)",
         "DISTANCE",
     ),
     # -- physical mode (docs/calibration.md; optics in core/physical.py)
@@ -469,6 +469,7 @@ DEBUG_TERMS: dict[str, int] = {
     "vl": 5,
     "crystal": 6,
     "level": 7,
+    "relief": 8,
 }
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}

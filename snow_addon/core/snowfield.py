@@ -268,10 +268,37 @@ def shader_band(settings: FieldSettings) -> ReliefBand:
     s = resolved(settings)
     if s.kind == "thesis":
         raise ValueError("the Thesis surface has no texture spectrum to hand over")
-    dx = spacing(s)
+    longest = HANDOVER * spacing(s)
+    rms = relief_rms(longest, s.texture_rr)
+    return ReliefBand(TEXTURE_INNER, longest, rms, HURST_SMALL, HURST_LARGE)
+
+
+def relief_rms(wavelength_max: float, texture_rr: float = DEFAULTS["fresh"][2]) -> float:
+    """RMS height (m) of the texture (random roughness ``texture_rr`` m) at the wavelengths a
+    mesh whose handover wavelength is ``wavelength_max`` m leaves to the shader (1 - mesh
+    weight): the micro relief's height."""
+    dx = wavelength_max / HANDOVER
     share = _radial_share(lambda k: 1.0 - mesh_weight(k, dx))
-    rms = s.texture_rr / rr_per_rms() * np.sqrt(share)
-    return ReliefBand(TEXTURE_INNER, HANDOVER * dx, rms, HURST_SMALL, HURST_LARGE)
+    return texture_rr / rr_per_rms() * float(np.sqrt(share))
+
+
+#: the shader relief's range of longest wavelengths (m) where relief_fit holds: a 2 cm mesh
+#: spacing's handover up to the texture's outer scale
+RELIEF_FIT_RANGE = (0.02, TEXTURE_OUTER)
+#: octave gain of the shader's fBm relief (Blender Noise, lacunarity 2): amplitude ~
+#: wavelength^H, the deposition regime's H (the crystal regime below CROSSOVER holds about
+#: 2 % of the texture's variance and is left to it)
+RELIEF_ROUGHNESS = 2.0**-HURST_LARGE
+
+
+@functools.cache
+def relief_fit() -> tuple[float, float]:
+    """(a, b) of relief_rms(w) ~ a w^b (metres) over RELIEF_FIT_RANGE for the default texture,
+    least squares in log-log: the shader's relief height on a mesh that names no band."""
+    w = np.geomspace(*RELIEF_FIT_RANGE, 24)
+    rms = np.array([relief_rms(x) for x in w])
+    b, log_a = np.polyfit(np.log(w), np.log(rms), 1)
+    return float(np.exp(log_a)), float(b)
 
 
 def _periodic_sample(h: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
