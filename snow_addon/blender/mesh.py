@@ -34,18 +34,23 @@ def fill_mesh(me: bpy.types.Mesh, vertices, triangles, uv=None) -> None:
     vertices = np.ascontiguousarray(vertices, dtype=np.float32)
     triangles = np.ascontiguousarray(triangles, dtype=np.int32)
     me.clear_geometry()
+    # positions, corners and UVs through their attributes: block copies, not per-item writes
     me.vertices.add(len(vertices))
-    me.vertices.foreach_set("co", vertices.ravel())
+    if len(vertices):
+        me.attributes["position"].data.foreach_set("vector", vertices.ravel())
     me.loops.add(triangles.size)
-    me.loops.foreach_set("vertex_index", triangles.ravel())
+    if triangles.size:
+        me.attributes[".corner_vert"].data.foreach_set("value", triangles.ravel())
     me.polygons.add(len(triangles))
     me.polygons.foreach_set("loop_start", np.arange(0, triangles.size, 3, dtype=np.int32))
-    me.polygons.foreach_set("loop_total", np.full(len(triangles), 3, dtype=np.int32))
-    me.polygons.foreach_set("use_smooth", np.ones(len(triangles), dtype=bool))
+    sharp = me.attributes.get("sharp_face")  # none: every face smooth-shaded
+    if sharp is not None:
+        me.attributes.remove(sharp)
     if uv is not None:
-        layer = me.uv_layers.get(UV_NAME) or me.uv_layers.new(name=UV_NAME)
+        if me.uv_layers.get(UV_NAME) is None:
+            me.uv_layers.new(name=UV_NAME)
         corner_uv = np.asarray(uv, dtype=np.float32)[triangles.ravel()]
-        layer.data.foreach_set("uv", corner_uv.ravel())
+        me.attributes[UV_NAME].data.foreach_set("vector", corner_uv.ravel())
     me.update(calc_edges=True)
 
 

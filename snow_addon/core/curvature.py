@@ -834,8 +834,9 @@ def _fit_quadric(vt, normal, rows, nb) -> tuple[np.ndarray, np.ndarray]:
     w *= inv
     h *= inv
     phi = (u * u, u * w, w * w, u, w)
-    gram = [[(phi[i] * phi[j]).sum(axis=0) for j in range(i + 1)] for i in range(5)]
-    (a, b, c, du, dw), ok = _solve_ldl(gram, [(p * h).sum(axis=0) for p in phi])
+    # sums over the neighbours by einsum: one pass, the same sequential sums as .sum(axis=0)
+    gram = [[np.einsum("kr,kr->r", phi[i], phi[j]) for j in range(i + 1)] for i in range(5)]
+    (a, b, c, du, dw), ok = _solve_ldl(gram, [np.einsum("kr,kr->r", p, h) for p in phi])
     with np.errstate(over="ignore", invalid="ignore"):
         num = (1 + dw * dw) * a - du * dw * b + (1 + du * du) * c
         kH = num / (1 + du * du + dw * dw) ** 1.5 * inv
