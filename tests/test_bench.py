@@ -27,3 +27,24 @@ def test_quick_bench_prints_json_with_ratios():
     assert data["mesh"]["128x128"]["bpy_mesh_build_s"] > 0
     cycles = data["shader"]["cycles"]  # both renders ran and were timed (values not asserted)
     assert cycles["snow_cpu_s"] > 0 and cycles["principled_cpu_s"] > 0 and cycles["ratio"] > 0
+
+
+def test_quick_large_bench_reports_stages_and_memory():
+    """bench_large's 64k row (issue 20): both operators ran in stages and every reported field
+    is there (the values are not asserted)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "scripts.bench.large", "--quick"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    row = json.loads(proc.stdout)["64k"]
+    assert row["finite"] and row["vertices"] == 256 * 256
+    for phase in ("apply_meyer", "recompute_quadric"):
+        fields = row[phase]
+        assert fields["progress_updates"] > 10  # chunked work, not one stage per operator
+        for key in ("cpu_seconds", "longest_stage_s", "longest_stage_at", "peak_at"):
+            assert key in fields
+        assert 0.0 <= fields["peak_at"] <= 1.0 and fields["bytes_per_vertex"] >= 0
