@@ -267,8 +267,9 @@ class SNOW_OT_add_surface(bpy.types.Operator, AddObjectHelper):
         return {"FINISHED"}
 
 
-#: Apply's shares done after the snow values, the material and the sky masks (the writes last)
-_APPLY_COMPUTED, _APPLY_MATERIAL, _APPLY_MASKS = 0.8, 0.85, 0.98
+#: Apply's shares done after the snow values and the material; 1 after the sky masks, before
+#: the writes (the last stage: Escape is never checked after a write)
+_APPLY_COMPUTED, _APPLY_MATERIAL = 0.8, 0.85
 
 
 class SNOW_OT_apply(_Stepped, bpy.types.Operator):
@@ -329,7 +330,7 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                     depsgraph = context.evaluated_depsgraph_get()
                     slope = coverage.steepest(*edge)
                     masks = coverage.coverage_masks(applied, depsgraph, self.coverage_mask, slope)
-                yield _APPLY_MASKS
+                yield 1.0
             except (TypeError, ValueError) as exc:
                 self.report({"ERROR"}, f"Snow applied to nothing: {exc}")
                 return {"CANCELLED"}
