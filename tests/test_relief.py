@@ -38,8 +38,9 @@ from snow_addon.core import names  # noqa: E402
 SIZE, PIXELS = 4.0, 384  # a 4 m patch, 1.04 cm pixels
 
 
-def _relief_map(scene, band=None, scale=1.0, values=None):
-    """The relief height (m) of a flat patch seen from above, through debug term "relief"."""
+def _relief_map(scene, band=None, scale=1.0, values=None, footprint=SIZE / PIXELS):
+    """The relief height (m) of a flat patch seen from above, through debug term "relief";
+    ``footprint``: the pixel width (m) the shader is told."""
     obj = flat_grid(scene, n=2, size=SIZE / scale)
     obj.scale = (scale, scale, scale)
     if band is not None:
@@ -48,7 +49,7 @@ def _relief_map(scene, band=None, scale=1.0, values=None):
     obj.data.materials.append(mat)
     shader.set_params(mat, values or {})
     node = shader.group_node(mat)
-    node.inputs[names.SOCKET_PIXEL_FOOTPRINT].default_value = (0.0, SIZE / PIXELS, 0.0)
+    node.inputs[names.SOCKET_PIXEL_FOOTPRINT].default_value = (0.0, footprint, 0.0)
     camera(scene, (0.0, 0.0, 1.0), distance=5.0, ortho_scale=SIZE)
     scene.render.filter_size = 0.01
     shader.set_debug(mat, "relief")
@@ -56,10 +57,10 @@ def _relief_map(scene, band=None, scale=1.0, values=None):
     return (img - 0.5) / shader.RELIEF_DEBUG_PER_M
 
 
-def _resolved_rms(rms, longest):
-    """RMS of the band's fBm keeping the octaves wider than two pixels."""
+def _resolved_rms(rms, longest, footprint=SIZE / PIXELS):
+    """RMS of the band's fBm keeping the octaves wider than two pixels and the crossover."""
     r2 = snowfield.RELIEF_ROUGHNESS**2
-    seen = np.log2(longest / (2.0 * SIZE / PIXELS))
+    seen = np.log2(longest / max(2.0 * footprint, snowfield.CROSSOVER))
     octaves = np.log2(longest / snowfield.TEXTURE_INNER)
     return rms * np.sqrt((1 - r2 ** (seen + 1)) / (1 - r2 ** (octaves + 1)))
 

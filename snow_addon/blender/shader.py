@@ -70,9 +70,10 @@ LEVEL_OFFSET = 1.0e6  # a crystal's cell of level s hashes as cell + (0, 0, s * 
 #: these must differ from 1, 2 and each other to give independent numbers.
 COIN_W = 13.37
 EXTRA_W = 7.31
-#: standard deviation of one octave of Blender's Perlin noise (Noise Texture, not
-#: normalised): a property of the renderer's noise, measured by rendering it (32k pixels)
-PERLIN_STD = 0.2317
+#: standard deviation of one octave of Blender's 2D Perlin noise (Noise Texture, not
+#: normalised): a property of the renderer's noise, measured by rendering it (262k pixels
+#: over 400 cells: 0.320; 3 octaves of gain r: 0.452, predicted 0.320 sqrt(1 + r^2 + r^4 + r^6))
+PERLIN_STD = 0.320
 #: relative change of the micro-occlusion roughness per standard deviation of the relief,
 #: times "Roughness Noise"
 ROUGHNESS_SPREAD = 0.25
@@ -630,26 +631,33 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
         b.math("MULTIPLY", band.outputs["Y"], unit),
         has_band,
     )
-    # all the band's octaves down to the smallest crystals, and those wider than two pixels
+    # the fBm's octaves: all of the band's (down to the smallest crystals) set its variance;
+    # drawn are those wider than two pixels and than the crystal regime (snowfield.CROSSOVER,
+    # where the crystals' glints and micro-occlusion take over)
     octaves = b.math("LOGARITHM", b.math("DIVIDE", longest, snowfield.TEXTURE_INNER), 2.0)
-    seen = b.math("LOGARITHM", b.math("DIVIDE", longest, b.math("MULTIPLY", frame.pixel, 2.0)), 2.0)
-    noise = b.node("ShaderNodeTexNoise", normalize=False)
+    finest = b.math("MAXIMUM", b.math("MULTIPLY", frame.pixel, 2.0), snowfield.CROSSOVER)
+    drawn = b.math("LOGARITHM", b.math("DIVIDE", longest, finest), 2.0)
+    # 2D: the relief is a height over the object's XY plane (a snow surface's ground), and
+    # half the cost of 3D noise, which the bump evaluates three times
+    noise = b.node("ShaderNodeTexNoise", noise_dimensions="2D", normalize=False)
     b.feed(noise.inputs["Vector"], frame.metres)
     b.feed(noise.inputs["Scale"], b.math("DIVIDE", 1.0, longest))
-    b.feed(noise.inputs["Detail"], b.math("MINIMUM", b.math("MAXIMUM", seen, 0.0), octaves))
+    b.feed(noise.inputs["Detail"], b.math("MAXIMUM", drawn, 0.0))
     noise.inputs["Roughness"].default_value = snowfield.RELIEF_ROUGHNESS
     # the fBm of all the octaves has standard deviation PERLIN_STD sqrt(sum r^2i): unit noise
     r2 = snowfield.RELIEF_ROUGHNESS**2
     power_sum = b.math(
         "DIVIDE", b.math("SUBTRACT", 1.0, b.math("POWER", r2, b.math("ADD", octaves, 1.0))), 1 - r2
     )
-    unit_noise = b.math(
-        "DIVIDE", noise.outputs["Fac"], b.math("MULTIPLY", b.math("SQRT", power_sum), PERLIN_STD)
-    )
-    height = b.math("MULTIPLY", unit_noise, b.math("MULTIPLY", rms, p["Relief Strength"]))
+    per_unit = b.math("DIVIDE", 1.0 / PERLIN_STD, b.math("SQRT", power_sum))
+    unit_noise = b.math("MULTIPLY", noise.outputs["Fac"], per_unit)
+    metres = b.math("MULTIPLY", per_unit, b.math("MULTIPLY", rms, p["Relief Strength"]))
+    height = b.math("MULTIPLY", noise.outputs["Fac"], metres)
     bump = b.node("ShaderNodeBump")
-    bump.inputs["Distance"].default_value = 1.0  # the height is in metres
-    b.feed(bump.inputs["Height"], height)
+    # the noise is the height, the metres per unit its distance: the bump evaluates only what
+    # feeds its height three times
+    b.feed(bump.inputs["Height"], noise.outputs["Fac"])
+    b.feed(bump.inputs["Distance"], metres)
     varied = b.math(  # roughness x (1 + spread x noise x unit relief)
         "MULTIPLY",
         p["Rough Diffuse"],

@@ -307,7 +307,7 @@ PARAMS: tuple[Param, ...] = (
         "relief_scale",
         "Relief Scale",
         "Micro relief",
-        1.0,
+        5.0,
         0.01,
         1e4,
         (0.5, 100.0),
