@@ -64,7 +64,7 @@ def _outdoor_scene(bpy, scene):
     from snow_addon.blender import compat, drivers, shader
     from snow_addon.blender import scene as snow_scene
 
-    obj = snow_scene.add_snow_surface(scene, snow_scene.DRIFTED_SURFACE)
+    obj = snow_scene.add_snow_surface(scene, snow_scene.PRODUCT_SURFACE)
     shader.set_params(obj.active_material, presets.load_preset("default")["shading"])
     sun = snow_scene.ensure_sun(scene, *OUTDOOR_SUN)
     world = bpy.data.worlds.new("Bench Sky")
@@ -118,11 +118,11 @@ def run(quick: bool = False) -> dict:
 
     out = {"blender": bpy.app.version_string}
     size, repeats = ((160, 90), 1) if quick else ((320, 180), 3)
-    runs = [("default", "cycles", 4 if quick else 16)]
+    runs = [("cycles", "default", "cycles", 4 if quick else 16)]
     if not quick:
-        runs += [("default", "eevee", 16), ("outdoor", "cycles", 16), ("outdoor", "cycles", 48)]
-        runs += [("outdoor", "eevee", 16)]
-    for name, engine, samples in runs:
-        key = engine if name == "default" else f"{name}_{engine}_{samples}"
+        runs += [("cycles_48", "default", "cycles", 48), ("eevee", "default", "eevee", 16)]
+        for engine, samples in (("cycles", 16), ("cycles", 48), ("eevee", 16)):
+            runs.append((f"outdoor_{engine}_{samples}", "outdoor", engine, samples))
+    for key, name, engine, samples in runs:
         out[key] = _ratios(bpy, SCENES[name], engine, samples, size, repeats)
     return out
