@@ -278,6 +278,30 @@ def test_same_seed_same_snow(addon):
     assert np.array_equal(runs[0], runs[1]) and not np.allclose(runs[0], runs[2], atol=0.01)
 
 
+def test_a_cover_top_takes_a_surface_type_with_its_wind(addon):
+    """Issue 19: the cover's top as a measured snow surface type, the core's (a round trip
+    through the operator), seeded, and turned by the wind direction."""
+    _cube_on_plane()
+    plane = bpy.data.objects["Plane"]
+    _select(plane)
+    tops = {}
+    for top, wind in (("noise", 0.0), ("sastrugi", 0.0), ("sastrugi", 90.0)):
+        values = {"top_type": top, "wind_direction": math.radians(wind), **FLAT}
+        assert bpy.ops.snow.add_cover(**values) == {"FINISHED"}
+        tops[top, wind] = _arrays(bpy.data.objects["Plane Snow Cover"])[0]
+    v, t = mesh.read_vertices(plane.data), mesh.read_triangles(plane.data)
+    cube = bpy.data.objects["Cube"]
+    occluder = (mesh.read_vertices(cube.data) @ np.array(cube.matrix_world)[:3, :3].T
+                + np.array(cube.matrix_world)[:3, 3], mesh.read_triangles(cube.data))  # fmt: skip
+    want = core.build_cover(
+        v, t, core.CoverSettings(top_type="sastrugi", **FLAT), occluders=[occluder]
+    )
+    np.testing.assert_allclose(tops["sastrugi", 0.0], want.vertices, atol=1e-5)
+    relief = tops["sastrugi", 0.0][:, 2] - tops["noise", 0.0][:, 2]  # same vertices in XY
+    assert np.std(relief) > 0.005  # sastrugi: ridges of centimetres
+    assert np.abs(tops["sastrugi", 0.0][:, 2] - tops["sastrugi", 90.0][:, 2]).max() > 0.01
+
+
 def test_scale_rotation_and_location_of_the_input(addon):
     bpy.ops.mesh.primitive_plane_add(size=2.0, location=(1.0, -2.0, 1.5))
     plane = bpy.context.active_object
@@ -381,7 +405,8 @@ def test_settings_map_onto_the_core(addon):
     got = properties.cover_settings(bpy.context.scene.snow_cover)
     want = core.CoverSettings()  # the panel's defaults are the core's (float32 properties)
     for key, value in vars(want).items():
-        assert getattr(got, key) == pytest.approx(value, rel=1e-6), key
+        expected = value if isinstance(value, str) else pytest.approx(value, rel=1e-6)
+        assert getattr(got, key) == expected, key
 
 
 class _Layout:
@@ -390,12 +415,18 @@ class _Layout:
     def __init__(self, log):
         self.log = log
 
+    active = True
+
     def column(self, **_):
+        return self
+
+    def row(self, **_):
+        self.active = True
         return self
 
     def prop(self, data, key, **_):
         assert key in data.bl_rna.properties, key
-        self.log.append(("prop", key))
+        self.log.append(("prop", key) if self.active else ("greyed", key))
 
     def operator(self, idname, text="", icon="NONE"):
         module, name = idname.split(".")
@@ -412,8 +443,15 @@ def test_panel_draws_the_settings_and_says_what_the_button_does(addon):
     stub = type("Stub", (), {})()
     stub.layout = _Layout(log)
     ui.SNOW_PT_cover.draw(stub, bpy.context)
-    assert [e[1] for e in log if e[0] == "prop"] == list(properties.COVER_KEYS)
+    drawn = [e[1] for e in log if e[0] in ("prop", "greyed")]
+    assert drawn == list(properties.COVER_KEYS)
+    assert [e[1] for e in log if e[0] == "greyed"] == ["wind_direction"]  # the noise top
     assert ("operator", "snow.add_cover", "Add Snow Cover") in log
+    bpy.context.scene.snow_cover.top_type = "sastrugi"
+    log.clear()
+    ui.SNOW_PT_cover.draw(stub, bpy.context)
+    assert not [e for e in log if e[0] == "greyed"]  # sastrugi read the wind
+    bpy.context.scene.snow_cover.top_type = "noise"
     _cube_on_plane()
     assert bpy.ops.snow.add_cover() == {"FINISHED"}
     log.clear()

@@ -297,6 +297,54 @@ def test_value_noise_is_smooth_bounded_and_world_anchored():
     assert np.array_equal(shifted, n[1000:])  # a point's value does not depend on the grid
 
 
+def _plane_cover(settings, shift=0.0):
+    """The cover of a flat 4 m plane at z = 0, shifted ``shift`` m along x."""
+    n = 41
+    axis = np.linspace(-2.0, 2.0, n)
+    xx, yy = np.meshgrid(axis + shift, axis)
+    v = np.column_stack((xx.ravel(), yy.ravel(), np.zeros(n * n)))
+    return cover.build_cover(v, terrain.grid_triangles(n), settings)
+
+
+@pytest.mark.parametrize("top", [t for t in cover.TOP_TYPES if t != cover.NOISE_TOP])
+def test_a_surface_type_top_is_that_snowfield_tile_on_the_depth(top):
+    """Issue 19: a cover's top can take a measured surface type. Inside the falloff the top is
+    the depth plus the type's tile (snowfield.sample_heights, less its mean) at each vertex,
+    world-anchored (a shifted input gives the same heights where they overlap), and its
+    relief is the tile's: the same RMS as the tile's own grid (within 25 % on this patch)."""
+    from snow_addon.core import snowfield
+
+    s = cover.CoverSettings(noise_amplitude=0.0, resolution=0.02, top_type=top, seed=4)
+    c = _plane_cover(s)
+    v = c.vertices
+    inner = (np.abs(v[:, 0]) < 1.6) & (np.abs(v[:, 1]) < 1.6)
+    field = snowfield.FieldSettings(kind=top, resolution=401, size=cover.TOP_TILE, seed=4)
+    tile = snowfield.sample_heights(field, v[inner, :2], centred=True)
+    got = v[inner, 2] - s.depth * (1 + cover.LIFT)
+    np.testing.assert_allclose(got, tile, atol=1e-9)
+    grid = snowfield.height_grid(field)[:-1, :-1]
+    assert np.std(got) == pytest.approx(np.std(grid), rel=0.25)
+    other = _plane_cover(s, shift=0.5)
+    mine = {(round(x, 6), round(y, 6)): z for x, y, z in v[inner]}
+    shared = [(mine[(round(x, 6), round(y, 6))], z) for x, y, z in other.vertices
+              if (round(x, 6), round(y, 6)) in mine and abs(x - 0.5) < 1.6]  # fmt: skip
+    assert len(shared) > 1000
+    np.testing.assert_allclose(*np.transpose(shared), atol=1e-9)
+
+
+def test_surface_type_tops_differ_and_a_bad_one_is_named():
+    tops = {
+        t: _plane_cover(cover.CoverSettings(resolution=0.05, top_type=t)) for t in cover.TOP_TYPES
+    }
+    heights = [c.vertices[:, 2] for c in tops.values()]
+    assert all(len(h) == len(heights[0]) for h in heights)
+    for i in range(len(heights)):
+        for j in range(i):
+            assert np.abs(heights[i] - heights[j]).max() > 0.005
+    with pytest.raises(ValueError, match="unknown snow top 'slush'"):
+        cover.validate(cover.CoverSettings(top_type="slush"))
+
+
 # -- pieces against brute force ---------------------------------------------------------------
 
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import curvature
+from . import curvature, snowfield
 
 MAX_VERTICES = 1_000_000  # cover vertices per input (estimated before anything is allocated)
 MAX_GRID_NODES = 4 * MAX_VERTICES  # nodes of one input's grid (its bounding box, empty or not)
@@ -45,6 +45,9 @@ SKY_CELLS = 512  # sky_exposure's raster: cells along the longer side of the mes
 AUTO = 0.0  # CoverSettings.resolution: the finest spacing within AUTO_VERTICES (auto_resolution)
 AUTO_VERTICES = 500_000  # the budget of an automatic resolution, cover vertices per input
 AUTO_CELLS_PER_EDGE = 8  # an automatic spacing is never finer than min(depth, falloff) / this
+NOISE_TOP = "noise"  # CoverSettings.top_type: the value noise alone
+TOP_TYPES = (NOISE_TOP, *(k for k in snowfield.TYPES if k != "thesis"))  # thesis: no tile
+TOP_TILE = 8.0  # side (m) of the surface-type tile a cover's top repeats
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,10 @@ class CoverSettings:
     falloff: float = 0.15  # distance from the cover's edge over which the snow thins to 0
     noise_amplitude: float = 0.03  # seeded value noise added to the depth (+-)
     noise_scale: float = 0.5  # feature size of the noise's first octave
+    #: the top's relief: NOISE_TOP (the value noise alone) or a tileable core.snowfield type
+    #: (fresh, wind_packed, sastrugi, melt) added to it with its measured relief
+    top_type: str = "noise"
+    wind_direction: float = 0.0  # degrees counter-clockwise from +X (wind-packed, sastrugi)
     resolution: float = 0.0  # target edge length of the cover grid; AUTO (0): chosen per input
     seed: int = 0
     sky_occlusion: bool = True  # drop snow under any occluder (other objects or the input)
@@ -111,8 +118,10 @@ def validate(settings: CoverSettings) -> None:
     """Raise ValueError saying what to change when a setting is out of range."""
     s = settings
     lengths = (s.depth, s.angle, s.falloff, s.noise_amplitude, s.noise_scale, s.resolution)
-    if not all(math.isfinite(x) for x in lengths):
+    if not all(math.isfinite(x) for x in (*lengths, s.wind_direction)):
         raise ValueError(f"cover settings must be finite numbers, got {settings}")
+    if s.top_type not in TOP_TYPES:
+        raise ValueError(f"unknown snow top {s.top_type!r}: one of {', '.join(TOP_TYPES)}")
     for ok, message in (
         (s.depth > 0, f"depth must be positive, got {s.depth}"),
         (0 <= s.angle < 90, f"coverage angle must be in [0, 90) degrees, got {s.angle}"),
@@ -441,8 +450,27 @@ def build_cover(
     thin = _edge_profile(sheet, nodes, kind, rim, edge, settings.falloff)
     x, y = sheet.vertices[:, 0], sheet.vertices[:, 1]
     noise = value_noise(x, y, settings.noise_scale, settings.seed) * settings.noise_amplitude
+    noise += top_relief(x, y, settings, resolution)
     top = sheet.base + LIFT * settings.depth + thin * np.maximum(settings.depth + noise, 0.0)
     return Cover(np.column_stack((x, y, top)), sheet.triangles, sheet.base, grid)
+
+
+def top_relief(x: np.ndarray, y: np.ndarray, settings: CoverSettings, spacing: float):
+    """Heights (scene units) the top's surface type adds at world points (x, y): its
+    core.snowfield tile of TOP_TILE metres, repeated, its vertices ``spacing`` apart (the
+    cover's own edge length, within 64-512 per side: the mesh carries what it can resolve),
+    anchored to the world like the noise, less the tile's mean (the mean depth stays the
+    depth). Zeros for NOISE_TOP."""
+    if settings.top_type == NOISE_TOP:
+        return np.zeros(np.shape(x))
+    field = snowfield.FieldSettings(
+        kind=settings.top_type,
+        resolution=int(min(max(round(TOP_TILE / spacing) + 1, 64), 512)),
+        size=TOP_TILE,
+        seed=settings.seed,
+        wind_direction=settings.wind_direction,
+    )
+    return snowfield.sample_heights(field, np.column_stack((x, y)), centred=True)
 
 
 def _nothing_faces_up(cos: np.ndarray, angle: float, name: str) -> NoSnow:

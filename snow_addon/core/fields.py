@@ -114,6 +114,14 @@ COVER_FIELDS = (
          min=0.0, soft_max=0.5, **_LENGTH),
     _row("noise_scale", "Noise Scale", "Size of the largest drifts", min=1e-3, soft_max=5.0,
          **_LENGTH),
+    _row("top_type", "Top", "The relief of the cover's top: the drift noise alone, or a "
+         "measured snow surface type added to it", items=(
+             ("noise", "Drift Noise", "Seeded drifts only (Noise, Noise Scale)"),
+             *((k, snowfield.LABELS[k], snowfield.DESCRIPTIONS[k])
+               for k in snowfield.TYPES if k != "thesis"))),
+    _row("wind_direction", "Wind Direction",
+         "Where the wind blows to, counter-clockwise from +X (a wind-packed or sastrugi top)",
+         min=-360.0, max=360.0, unit="ANGLE"),
     _row("resolution", "Resolution",
          "Edge length of the snow mesh, whatever the density of the input; 0: Auto, the "
          f"finest within {AUTO_VERTICES:,} vertices per object (the report says what it "

@@ -439,14 +439,17 @@ def height_field(settings: FieldSettings, **thesis_options) -> tuple[np.ndarray,
     return np.column_stack((xx.ravel(), yy.ravel(), z.ravel())), terrain.grid_triangles(r)
 
 
-def sample_heights(settings: FieldSettings, xy: np.ndarray) -> np.ndarray:
+def sample_heights(settings: FieldSettings, xy: np.ndarray, centred: bool = False) -> np.ndarray:
     """Heights (m) of a tileable type at any (n, 2) XY points (m): the tile repeats every
     ``size`` metres and is interpolated bilinearly between its vertices, so a snow cover's top
-    (or any mesh) can take a surface type at its own vertices."""
+    (or any mesh) can take a surface type at its own vertices. ``centred``: less the tile's
+    mean height (a cover keeps its mean depth)."""
     s = resolved(settings)
     if s.kind == "thesis":
         raise ValueError("the Thesis surface does not tile: pick another surface type")
     h = height_grid(s)[:-1, :-1]
+    if centred:
+        h = h - h.mean()
     dx = spacing(s)
     xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2) + s.size / 2.0
     return _periodic_sample(h, xy[:, 0] / dx, xy[:, 1] / dx)
