@@ -83,3 +83,27 @@ def test_quadric_ring_paths_equal_the_committed_code(neighbours):
     table = curvature._neighbour_table(ptr, nbr)
     fast = curvature._nearest_two_rings(mesh.vt, ptr, nbr, table, rows, neighbours - 1)
     assert np.array_equal(fast, nb)  # the table path picks the ring search's neighbours
+    closed = curvature._nearest_two_rings(mesh.vt, ptr, nbr, table, rows, neighbours - 1, True)
+    assert np.array_equal(closed, nb)  # and so without gathering the 1-ring twice
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_closed_ring_path_on_holey_shuffled_grids_picks_the_ring_search_neighbours(seed):
+    # a quarter of the triangles removed (boundaries, bow ties), 30 % flipped, vertices
+    # shuffled, 5 isolated vertices: no triangle repeats a vertex, so the closed path holds
+    rng = np.random.default_rng(seed)
+    v, t = height_field(40, 8.0, 0.3, 4, seed)
+    perm = rng.permutation(len(v))
+    v, t = v[perm], np.argsort(perm)[t]
+    t = t[rng.random(len(t)) > 0.25]
+    flip = rng.random(len(t)) < 0.3
+    t[flip] = t[flip][:, ::-1]
+    v = np.vstack([v, rng.random((5, 3))])
+    mesh = curvature.prepare(v, t)
+    ptr, nbr = curvature.finish(mesh.adjacency_steps())
+    table = curvature._neighbour_table(ptr, nbr)
+    rows = np.arange(len(v))
+    for count in (5, 8, 12):
+        want = curvature.nearest_ring_neighbours(v, t, count)
+        got = curvature._nearest_two_rings(mesh.vt, ptr, nbr, table, rows, count, True)
+        assert np.array_equal(got, want)

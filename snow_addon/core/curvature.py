@@ -748,14 +748,24 @@ def _neighbour_table(ptr: np.ndarray, nbr: np.ndarray) -> np.ndarray | None:
     return table
 
 
-def _nearest_two_rings(vt, ptr, nbr, table, rows, count) -> np.ndarray:
+def _nearest_two_rings(vt, ptr, nbr, table, rows, count, closed: bool = False) -> np.ndarray:
     """:func:`_nearest_chunk` with MAX_RINGS rings, the 1- and 2-rings gathered from the
     padded ``table`` in two steps: rows with ``count`` 1-ring neighbours keep their 1-ring,
-    rows still short after the 2-ring are searched again ring by ring (same results)."""
+    rows still short after the 2-ring are searched again ring by ring (same results).
+
+    ``closed``: no triangle repeats a vertex, so each edge (v, u) has a triangle (v, u, w)
+    with w another neighbour of v and u one of w: the neighbours' neighbours hold the 1-ring
+    already, and it is not gathered twice (the same distinct candidates, 36 instead of 42 on
+    a grid)."""
     one = table[rows]
-    cand = np.concatenate((one, table[one].reshape(len(rows), -1)), axis=1).astype(np.int64)
     full = ptr[rows + 1] - ptr[rows] >= count
-    cand[full, one.shape[1] :] = rows[full, None]  # the vertex itself: no candidate
+    if closed:
+        cand = table[one].reshape(len(rows), -1).astype(np.int64)
+        cand[full] = rows[full, None]  # the vertex itself: no candidate
+        cand[full, : one.shape[1]] = one[full]
+    else:
+        cand = np.concatenate((one, table[one].reshape(len(rows), -1)), axis=1).astype(np.int64)
+        cand[full, one.shape[1] :] = rows[full, None]  # the vertex itself: no candidate
     key = _keys(vt, rows, cand)
     key.sort(axis=1)
     key[:, 1:][key[:, 1:] == key[:, :-1]] = _NO_KEY
@@ -802,12 +812,13 @@ def _quadric_steps(mesh: Prepared, neighbours: int) -> Steps:
     kH = np.zeros(mesh.n)
     ok = np.zeros(mesh.n, dtype=bool)
     table = _neighbour_table(ptr, nbr)
+    closed = not any(np.any(mesh.t[:, k] == mesh.t[:, _NEXT[k]]) for k in range(3))
     since = done = 0
     for rows in _ring_chunks(ptr, nbr, MAX_RINGS):
         if table is None:
             nb = _nearest_chunk(mesh.vt, ptr, nbr, rows, neighbours - 1, MAX_RINGS)
         else:
-            nb = _nearest_two_rings(mesh.vt, ptr, nbr, table, rows, neighbours - 1)
+            nb = _nearest_two_rings(mesh.vt, ptr, nbr, table, rows, neighbours - 1, closed)
         kH[rows], ok[rows] = _fit_quadric(mesh.vt, normal[rows], rows, nb)
         since, done = since + len(rows), done + len(rows)
         if since >= _RING_STEP:
