@@ -607,7 +607,7 @@ def _albedo(b: NodeBuilder, p, frame: Frame, i_is, i_ss) -> Albedo:
 
 def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
     """Micro relief: the snow texture the mesh leaves to the shader (core.snowfield.shader_band:
-    wavelengths below the mesh's handover), as an fBm in world metres whose octaves gain
+    wavelengths below the mesh's handover), as an fBm over the object's XY whose octaves gain
     snowfield.RELIEF_ROUGHNESS (the measured fractal slope) and stop at the pixel, as a bump
     (or true displacement) and as the varied micro-occlusion roughness.
 
@@ -619,13 +619,20 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
     source = b.node("ShaderNodeAttribute", attribute_type="OBJECT", attribute_name=RELIEF_BAND_KEY)
     b.feed(band.inputs[0], source.outputs["Vector"])
     has_band = b.math("GREATER_THAN", band.outputs["X"], 0.0)
-    unit = b.math("MULTIPLY", b.vmath("LENGTH", frame.lengths), 1.0 / math.sqrt(3.0))
+    # world metres per object unit, sqrt(mean square axis length): |M (1, 1, 1) / sqrt 3|
+    # (one transform: the nodes feeding the noise are evaluated three times by the bump)
+    diagonal = b.node(
+        "ShaderNodeVectorTransform", vector_type="VECTOR", convert_from="OBJECT", convert_to="WORLD"
+    )
+    b.feed(diagonal.inputs["Vector"], (1.0 / math.sqrt(3.0),) * 3)
+    unit = b.vmath("LENGTH", diagonal.outputs["Vector"])
     fit_a, fit_b = snowfield.relief_fit()
-    longest = b.lerp(
-        b.math("DIVIDE", 1.0, p["Relief Scale"]),
-        b.math("MULTIPLY", band.outputs["X"], unit),
+    longest_object = b.lerp(  # object units
+        b.math("DIVIDE", 1.0, b.math("MULTIPLY", p["Relief Scale"], unit)),
+        band.outputs["X"],
         has_band,
     )
+    longest = b.math("MULTIPLY", longest_object, unit)  # metres
     rms = b.lerp(
         b.math("MULTIPLY", b.math("POWER", longest, fit_b), fit_a),
         b.math("MULTIPLY", band.outputs["Y"], unit),
@@ -640,8 +647,8 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
     # 2D: the relief is a height over the object's XY plane (a snow surface's ground), and
     # half the cost of 3D noise, which the bump evaluates three times
     noise = b.node("ShaderNodeTexNoise", noise_dimensions="2D", normalize=False)
-    b.feed(noise.inputs["Vector"], frame.metres)
-    b.feed(noise.inputs["Scale"], b.math("DIVIDE", 1.0, longest))
+    b.feed(noise.inputs["Vector"], frame.position)
+    b.feed(noise.inputs["Scale"], b.math("DIVIDE", 1.0, longest_object))
     b.feed(noise.inputs["Detail"], b.math("MAXIMUM", drawn, 0.0))
     noise.inputs["Roughness"].default_value = snowfield.RELIEF_ROUGHNESS
     # the fBm of all the octaves has standard deviation PERLIN_STD sqrt(sum r^2i): unit noise
