@@ -58,9 +58,10 @@ def _relief_map(scene, band=None, scale=1.0, values=None, footprint=SIZE / PIXEL
 
 
 def _resolved_rms(rms, longest, footprint=SIZE / PIXELS):
-    """RMS of the band's fBm keeping the octaves wider than two pixels and the crossover."""
+    """RMS of the band's fBm keeping the octaves wider than shader.RELIEF_PIXELS and the
+    crossover."""
     r2 = snowfield.RELIEF_ROUGHNESS**2
-    seen = np.log2(longest / max(2.0 * footprint, snowfield.CROSSOVER))
+    seen = np.log2(longest / max(shader.RELIEF_PIXELS * footprint, snowfield.CROSSOVER))
     octaves = np.log2(longest / snowfield.TEXTURE_INNER)
     return rms * np.sqrt((1 - r2 ** (seen + 1)) / (1 - r2 ** (octaves + 1)))
 
@@ -70,7 +71,7 @@ def test_the_rendered_relief_has_the_bands_height_and_fractal_slope(blank):
     h = _relief_map(blank, band=(longest, rms))
     assert np.std(h) == pytest.approx(_resolved_rms(rms, longest), rel=0.12)
     dx = SIZE / PIXELS
-    lags = np.array([2.0, 3.0, 4.0, 6.0, 8.0]) * dx  # between the pixel and the longest wave
+    lags = np.array([4.0, 5.0, 6.0, 8.0, 10.0]) * dx  # between the finest and longest wave
     gamma = roughness.variogram(h[:192, :192], dx, 0.0, lags)
     slope = np.polyfit(np.log(lags), np.log(gamma), 1)[0]
     assert slope == pytest.approx(2 * snowfield.HURST_LARGE, abs=0.25)

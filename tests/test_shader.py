@@ -116,7 +116,7 @@ FINGERPRINTS = {
     7: "915fc15fea8024fb422d8b8a3e07a89d9a344e2e0a2c769bb2bf4fd983cc2675",  # facets mirror up
     8: "3a91f5445674addc9a45d8a4940fb1282fd68d691f4b61b8906390eab9ebe67e",  # world crystals
     9: "c242fa7c468628fdfe5f872fc9e6ff172284703c3e8a9a235da1a92d47bd547e",  # metric normal
-    10: "ac6551776130b3b77d20b483dc5ce21603f8f44475493e1f20a0b955010f9ee2",  # measured relief
+    10: "419edeeb40a81f0f3881a2ab4abb97d147a000f059089a789afafb0c64d0bbf1",  # measured relief
 }
 
 

@@ -77,6 +77,9 @@ PERLIN_STD = 0.320
 #: relative change of the micro-occlusion roughness per standard deviation of the relief,
 #: times "Roughness Noise"
 ROUGHNESS_SPREAD = 0.25
+#: the finest relief wave the shader draws, in pixels: finer ones only add pixel noise to the
+#: bumped normal (and each octave costs three noise evaluations)
+RELIEF_PIXELS = 4.0
 #: debug term 8 emits 0.5 + this x the relief height (m): 1 per cm
 RELIEF_DEBUG_PER_M = 100.0
 #: Stand-in for "no bound" in a MINIMUM (the physical mode has no horizon limit on its level)
@@ -639,10 +642,10 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
         has_band,
     )
     # the fBm's octaves: all of the band's (down to the smallest crystals) set its variance;
-    # drawn are those wider than two pixels and than the crystal regime (snowfield.CROSSOVER,
+    # drawn are those wider than RELIEF_PIXELS pixels and the crystal regime (snowfield.CROSSOVER,
     # where the crystals' glints and micro-occlusion take over)
     octaves = b.math("LOGARITHM", b.math("DIVIDE", longest, snowfield.TEXTURE_INNER), 2.0)
-    finest = b.math("MAXIMUM", b.math("MULTIPLY", frame.pixel, 2.0), snowfield.CROSSOVER)
+    finest = b.math("MAXIMUM", b.math("MULTIPLY", frame.pixel, RELIEF_PIXELS), snowfield.CROSSOVER)
     drawn = b.math("LOGARITHM", b.math("DIVIDE", longest, finest), 2.0)
     # 2D: the relief is a height over the object's XY plane (a snow surface's ground), and
     # half the cost of 3D noise, which the bump evaluates three times
