@@ -185,8 +185,6 @@ class SNOW_PT_apply(_SubPanel, bpy.types.Panel):
 
 #: Material settings that are not model parameters, drawn after a panel's parameters.
 PANEL_EXTRAS = {"Micro relief": ("true_displacement",)}
-#: the snow cover's top types that read the wind direction (core.snowfield)
-WIND_TYPES = ("wind_packed", "sastrugi")
 
 
 def _lod_note(layout, material) -> None:
@@ -332,7 +330,7 @@ class SNOW_PT_cover(_SubPanel, bpy.types.Panel):
         settings = context.scene.snow_cover
         for key in properties.COVER_KEYS:
             row = col.row()
-            row.active = key != "wind_direction" or settings.top_type in WIND_TYPES
+            row.active = key != "wind_direction" or settings.top_type in snowfield.WIND_TYPES
             row.prop(settings, key)
         inputs, _ = operators.cover_targets(context)
         existing = len(cover.covers_of(inputs)) if inputs else 0

@@ -359,7 +359,9 @@ def _sync_interface(group: bpy.types.ShaderNodeTree) -> None:
     """Make the group's sockets match the spec, keeping existing ones (and users' values)."""
     iface = group.interface
     wanted_in = {}
-    for name, stype, default, lo, hi, desc, subtype, _panel in _interface_spec():
+    panel_of = {}
+    for name, stype, default, lo, hi, desc, subtype, panel in _interface_spec():
+        panel_of[name] = panel
         item = next(
             (
                 i
@@ -398,14 +400,14 @@ def _sync_interface(group: bpy.types.ShaderNodeTree) -> None:
         names = wanted_in if item.in_out == "INPUT" else wanted_out
         if item.name not in names:
             iface.remove(item)
-    _sync_panels(iface, wanted_in)
+    _sync_panels(iface, wanted_in, panel_of)
 
 
-def _sync_panels(iface, wanted_in: dict) -> None:
-    """Put each input socket into its interface panel (``core.params`` panel titles, in
-    first-use order, the first one open; ADVANCED_PANEL last, closed), in spec order, so the
-    material's inputs read like the sidebar. Panels no spec names are removed."""
-    panel_of = {name: spec[7] for spec in _interface_spec() for name in (spec[0],)}
+def _sync_panels(iface, wanted_in: dict, panel_of: dict) -> None:
+    """Put each input socket into its interface panel (``panel_of``: socket name -> the
+    ``core.params`` panel title; titles in first-use order, the first one open, ADVANCED_PANEL
+    last), in spec order, so the material's inputs read like the sidebar. Panels no spec
+    names are removed."""
     titles = list(dict.fromkeys(panel_of.values()))
     existing = {i.name: i for i in iface.items_tree if i.item_type == "PANEL"}
     panels = {}

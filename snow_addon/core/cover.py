@@ -46,7 +46,7 @@ AUTO = 0.0  # CoverSettings.resolution: the finest spacing within AUTO_VERTICES 
 AUTO_VERTICES = 500_000  # the budget of an automatic resolution, cover vertices per input
 AUTO_CELLS_PER_EDGE = 8  # an automatic spacing is never finer than min(depth, falloff) / this
 NOISE_TOP = "noise"  # CoverSettings.top_type: the value noise alone
-TOP_TYPES = (NOISE_TOP, *(k for k in snowfield.TYPES if k != "thesis"))  # thesis: no tile
+TOP_TYPES = (NOISE_TOP, *snowfield.TILEABLE)
 TOP_TILE = 8.0  # side (m) of the surface-type tile a cover's top repeats
 
 

@@ -118,7 +118,7 @@ COVER_FIELDS = (
          "measured snow surface type added to it", items=(
              ("noise", "Drift Noise", "Seeded drifts only (Noise, Noise Scale)"),
              *((k, snowfield.LABELS[k], snowfield.DESCRIPTIONS[k])
-               for k in snowfield.TYPES if k != "thesis"))),
+               for k in snowfield.TILEABLE))),
     _row("wind_direction", "Wind Direction",
          "Where the wind blows to, counter-clockwise from +X (a wind-packed or sastrugi top)",
          min=-360.0, max=360.0, unit="ANGLE"),

@@ -31,6 +31,10 @@ import numpy as np
 from . import roughness, terrain
 
 TYPES = ("thesis", "fresh", "wind_packed", "sastrugi", "melt")
+#: the types synthesised on a periodic grid (all but Thesis): they tile (sample_heights)
+TILEABLE = tuple(k for k in TYPES if k != "thesis")
+#: the types whose forms follow the wind direction
+WIND_TYPES = ("wind_packed", "sastrugi")
 LABELS = {
     "thesis": "Thesis",
     "fresh": "Fresh powder",
