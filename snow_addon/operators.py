@@ -18,6 +18,7 @@ from .blender import compat, compositor, cover, coverage, drivers, geonodes, mes
 from .blender import scene as snow_scene
 from .blender import tracks as blender_tracks
 from .blender.materials import is_snow_material, object_snow_material, snow_materials
+from .core import curvature as snow_curvature
 from .core import names, params
 from .core import tracks as snow_tracks
 
@@ -267,8 +268,8 @@ class SNOW_OT_add_surface(bpy.types.Operator, AddObjectHelper):
         return {"FINISHED"}
 
 
-#: Apply's shares done after the snow values and the material; 1 after the sky masks, before
-#: the writes (the last stage: Escape is never checked after a write)
+#: Apply's shares done after the snow values and the material; the sky masks then go in steps
+#: up to 1, before the writes (the last stage: Escape is never checked after a write)
 _APPLY_COMPUTED, _APPLY_MATERIAL = 0.8, 0.85
 
 
@@ -314,8 +315,8 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                 else:
                     targets.append(obj)
             groups = _shared_meshes(targets, context.active_object, notes)
-            # the maths, then the material and the sky masks as stages of their own (seconds
-            # each on millions of vertices, Escape checked between them), then the writes
+            # the maths, then the material and the sky masks (in chunks) as stages of their own
+            # (seconds each on millions of vertices, Escape checked between them), the writes last
             computed = yield from _compute(
                 groups, lambda _obj: settings, skipped, notes, _APPLY_COMPUTED
             )
@@ -329,7 +330,10 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                     yield _APPLY_MATERIAL
                     depsgraph = context.evaluated_depsgraph_get()
                     slope = coverage.steepest(*edge)
-                    masks = coverage.coverage_masks(applied, depsgraph, self.coverage_mask, slope)
+                    steps = coverage.coverage_masks_steps(
+                        applied, depsgraph, self.coverage_mask, slope
+                    )
+                    masks = yield from snow_curvature.scaled(steps, _APPLY_MATERIAL, 1.0)
                 yield 1.0
             except (TypeError, ValueError) as exc:
                 self.report({"ERROR"}, f"Snow applied to nothing: {exc}")

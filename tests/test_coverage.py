@@ -16,7 +16,7 @@ from render_helpers import render  # noqa: E402
 
 from snow_addon import operators, properties  # noqa: E402
 from snow_addon.blender import compat, coverage, materials, mesh, shader  # noqa: E402
-from snow_addon.core import names  # noqa: E402
+from snow_addon.core import cover, names  # noqa: E402
 
 
 def _apply(objects, mask=""):
@@ -122,6 +122,55 @@ def test_shared_material_once_mask_per_object(addon):
     assert np.all(mask(a)[top] == 1.0)  # the open box's top (and so its duplicate's)
     assert np.all(mask(b) == 0.0)  # under the roof: no snow on it
     assert roof.data.attributes.get(names.ATTR_COVERAGE) is None  # not selected: untouched
+
+
+def _masks_reading_every_mesh_again(objects, depsgraph, slope):
+    """The masks as they were computed before the steps: every occluder read through
+    to_mesh, each selected object's own shape read a second time (the oracle)."""
+    scene = coverage._scene_geometry(depsgraph, {})
+    out = {}
+    for obj in objects:
+        v, t = mesh.world_geometry(obj, depsgraph)
+        others = [(ov, ot) for owner, ov, ot in scene if owner is not obj.original]
+        exposure = cover.sky_exposure(v, t, others, slope=slope)
+        previous = out.get(obj.data)
+        out[obj.data] = exposure if previous is None else np.maximum(previous, exposure)
+    return out
+
+
+def test_the_masks_in_steps_equal_the_one_shot_and_reading_every_mesh_again(addon, monkeypatch):
+    """The yard's objects (linked duplicates among them), one with a Displace modifier (its
+    shown shape is its own, read once), one subdivided (the base mesh gets the mask, the
+    subdivided one hides the others) and one mirrored: many steps, rising to 1, the same masks
+    as coverage_masks and as reading every mesh again."""
+    built = scenes.props()
+    car = built.named["car"]
+    wavy = scenes._object("Wavy", *scenes.terrain_plane(3.0, 24))
+    wavy.location = (0.0, -4.0, 0.5)
+    wavy.modifiers.new("Displace", "DISPLACE").strength = 0.4
+    car.modifiers.new("Subdivision", "SUBSURF").levels = 1
+    built.named["blue"].scale = (-1.0, 1.0, 1.0)
+    bpy.context.view_layer.update()
+    objects = [o for o in bpy.context.scene.objects if o.type == "MESH"]
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    want = _masks_reading_every_mesh_again(objects, depsgraph, 50.0)
+    assert len(want) == len(objects) - 2  # the barrels share one mesh
+    assert any(0.0 < m.mean() < 1.0 for m in want.values())  # something hides something
+    monkeypatch.setattr(cover, "_TRI_CHUNK", 4)
+    steps = coverage.coverage_masks_steps(objects, depsgraph, "", 50.0)
+    shares = []
+    while True:
+        try:
+            shares.append(next(steps))
+        except StopIteration as done:
+            got = done.value
+            break
+    assert len(shares) > 3 * len(objects)
+    assert np.all(np.diff(shares) >= 0.0) and shares[-1] == 1.0
+    direct = coverage.coverage_masks(objects, depsgraph, "", 50.0)
+    assert set(got) == set(direct) == set(want)
+    for me, values in want.items():
+        assert np.array_equal(got[me], values) and np.array_equal(direct[me], values), me.name
 
 
 def test_a_painted_mask_multiplies_and_a_missing_one_is_named(addon):

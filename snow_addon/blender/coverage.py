@@ -31,7 +31,7 @@ import bpy
 import numpy as np
 
 from ..core import cover as core
-from ..core import fields, names
+from ..core import curvature, fields, names
 from . import compat, materials, mesh, shader
 from .cover import GEOMETRY_TYPES, is_cover
 
@@ -187,19 +187,25 @@ def user_mask(me: bpy.types.Mesh, name: str) -> np.ndarray:
     return np.clip(value, 0.0, 1.0)
 
 
-def _scene_geometry(depsgraph) -> list:
-    """(original object or None for an instance, world vertices, triangles) of every visible
-    piece of geometry except snow covers."""
+def _scene_geometry(depsgraph, shapes: dict) -> list:
+    """(original object or None for an instance, world vertices, int32 triangles) of every
+    visible piece of geometry except snow covers. ``shapes`` ({original object: world (vertices,
+    triangles)} of objects already read whose shape is the one shown) are taken as they are,
+    not read again."""
     out = []
     for inst in depsgraph.object_instances:
         ob = inst.object
         if ob.type not in GEOMETRY_TYPES or is_cover(ob):
             continue
+        if not inst.is_instance and ob.original in shapes:
+            out.append((ob.original, *shapes[ob.original]))
+            continue
         me = ob.to_mesh()
         try:
             if me is None:  # a curve or text without geometry
                 continue
-            local, tris = mesh.read_vertices(me), mesh.read_triangles(me)
+            local = mesh.read_vertices(me)
+            tris = mesh.read_triangles(me, np.int32 if len(local) < 2**31 else np.int64)
         finally:
             ob.to_mesh_clear()
         m = np.array(inst.matrix_world, dtype=np.float64)
@@ -222,16 +228,41 @@ def coverage_masks(objects, depsgraph, mask_name: str = "", slope: float | None 
     do not hide it; None: the default edge's steepest) times the user's painted mask
     ``mask_name`` (if given). A mesh shared by linked duplicates gets the per-vertex maximum
     over them. Nothing is written; a ValueError names the object."""
+    return curvature.finish(coverage_masks_steps(objects, depsgraph, mask_name, slope))
+
+
+_READ_SHARE = 0.2  # of coverage_masks_steps's progress: reading the objects' shapes
+
+
+def coverage_masks_steps(objects, depsgraph, mask_name: str = "", slope: float | None = None):
+    """:func:`coverage_masks` in steps: yields the share done after reading each object's shape
+    and after each chunk of each sky raster (core.cover.sky_exposure_steps); returns the masks.
+    Each mesh is read once: an object's own shape, where it is the one shown, is also its
+    shape as an occluder of the others."""
     if slope is None:
         slope = steepest(math.degrees(DEFAULT_ANGLE), math.degrees(DEFAULT_SOFTNESS))
+    objects = list(objects)
+    world, shown = {}, {}  # per object: its world shape; those that are the shape shown
+    for index, obj in enumerate(objects):
+        local, tris, note = mesh.object_shape(obj, depsgraph)
+        world[obj] = mesh.to_world(obj, local, tris)
+        del local, tris
+        if note is None:
+            shown[obj.original] = world[obj]
+        yield _READ_SHARE * (index + 1) / len(objects)
+    scene = _scene_geometry(depsgraph, shown)
+    yield _READ_SHARE
     masks = {}
-    scene = _scene_geometry(depsgraph)
-    for obj in objects:
-        v, t = mesh.world_geometry(obj, depsgraph)
+    for index, obj in enumerate(objects):
+        v, t = world[obj]
         others = [(ov, ot) for owner, ov, ot in scene if owner is not obj.original]
         own = obj.original.data
+        steps = core.sky_exposure_steps(v, t, others, slope=slope)
+        share = (1.0 - _READ_SHARE) / len(objects)
         try:
-            exposure = core.sky_exposure(v, t, others, slope=slope)
+            exposure = yield from curvature.scaled(
+                steps, _READ_SHARE + index * share, _READ_SHARE + (index + 1) * share
+            )
         except ValueError as exc:
             raise ValueError(f"'{obj.name}': {exc}") from None
         if mask_name:

@@ -215,6 +215,18 @@ def rasterise_max(
     """Highest height of the triangles at each grid node, seen from above: (ny, nx) float64,
     -inf where no triangle covers the node. Triangles seen edge-on (zero projected area) and
     those entirely at or below ``above`` are skipped; ``out`` (if given) is raised in place."""
+    return curvature.finish(rasterise_max_steps(vertices, triangles, grid, out, above))
+
+
+def rasterise_max_steps(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    grid: Grid,
+    out: np.ndarray | None = None,
+    above: float = -np.inf,
+) -> curvature.Steps:
+    """:func:`rasterise_max` in steps: yields the share of the triangles done after each chunk
+    of _TRI_CHUNK; returns the raster."""
     if out is None:
         out = np.full((grid.ny, grid.nx), -np.inf)
     p = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
@@ -235,6 +247,7 @@ def rasterise_max(
             last = np.maximum(np.maximum(over[a], over[b]), over[c])
             holds &= (last > first) & (last >= 0) & (first < n - 1)
         _rasterise_chunk(p, chunk[holds], grid, out.reshape(-1), above)
+        yield min(lo + _TRI_CHUNK, len(tris)) / len(tris)
     return out
 
 
@@ -933,28 +946,53 @@ def sky_exposure(
     triangles) pairs; at most ``cells`` cells along the mesh's longer side) where nothing lies
     above the vertex. Heights within the rise of a ``slope``-degree slope (the steepest that
     gets snow, below 90) over a cell diagonal count as the vertex's own surface."""
+    return curvature.finish(sky_exposure_steps(vertices, triangles, occluders, cells, slope))
+
+
+_SKY_VERTICES = 1 << 20  # vertices looked up in the sky raster at once
+
+
+def sky_exposure_steps(
+    vertices, triangles, occluders=(), cells: int = SKY_CELLS, slope: float = 45.0
+) -> curvature.Steps:
+    """:func:`sky_exposure` in steps: yields the share done after each chunk of triangles
+    rasterised (the mesh's, then each occluder's) and of vertices looked up; returns the
+    exposure. The shares count triangles and vertices alike."""
     index = np.int32 if np.size(vertices) < 3 * 2**31 else np.int64  # as mesh.object_shape
     v, t = curvature._check_mesh(vertices, triangles, index)
     if not len(v):
         return np.zeros(0)
-    lo, hi = v.min(axis=0), v.max(axis=0)
+    occluders = [(np.asarray(ov, dtype=np.float64).reshape(-1, 3), ot) for ov, ot in occluders]
+    occluders = [(ov, ot) for ov, ot in occluders if len(ov) and len(ot)]
+    # per column: a strided 1-D reduction is several times faster than min(axis=0) of (n, 3)
+    lo = np.array([v[:, k].min() for k in range(3)])
+    hi = np.array([v[:, k].max() for k in range(3)])
     scale = max(float(np.max(hi - lo)), float(np.max(np.abs(np.r_[lo, hi]))), 1e-3)
     step = max(float(np.max(hi[:2] - lo[:2])) / cells, 1e-6 * scale)
     grid = fit_grid(lo[:2] - step, hi[:2] + step, step)
     floor = float(lo[2])
-    sky = rasterise_max(v, t, grid, above=floor)
-    for ov, ot in occluders:
-        ov = np.asarray(ov, dtype=np.float64).reshape(-1, 3)
-        if len(ov) and len(ot):
-            rasterise_max(ov, ot, grid, out=sky, above=floor)
+    total = len(t) + sum(len(ot) for _ov, ot in occluders) + len(v)
+    sky = np.full((grid.ny, grid.nx), -np.inf)
+    done = 0
+    for ov, ot in [(v, t), *occluders]:
+        for part in rasterise_max_steps(ov, ot, grid, out=sky, above=floor):
+            yield (done + part * len(ot)) / total
+        done += len(ot)
     tol = math.tan(math.radians(slope)) * math.hypot(grid.hx, grid.hy) + 1e-6 * scale
-    i = np.clip(np.floor((v[:, 0] - grid.x0) / grid.hx).astype(np.int64), 0, grid.nx - 2)
-    j = np.clip(np.floor((v[:, 1] - grid.y0) / grid.hy).astype(np.int64), 0, grid.ny - 2)
-    open_nodes = np.zeros(len(v))
-    for dj in (0, 1):
-        for di in (0, 1):
-            open_nodes += sky[j + dj, i + di] <= v[:, 2] + tol
-    return open_nodes / 4.0
+    flat = sky.reshape(-1)
+    open_nodes = np.empty(len(v))
+    for start in range(0, len(v), _SKY_VERTICES):
+        p = v[start : start + _SKY_VERTICES]
+        i = np.clip(np.floor((p[:, 0] - grid.x0) / grid.hx).astype(np.int64), 0, grid.nx - 2)
+        j = np.clip(np.floor((p[:, 1] - grid.y0) / grid.hy).astype(np.int64), 0, grid.ny - 2)
+        node = j * grid.nx + i  # the four nodes around: node, +1, +nx, +nx + 1
+        top = p[:, 2] + tol
+        count = np.zeros(len(p))
+        for offset in (0, 1, grid.nx, grid.nx + 1):
+            count += flat[node + offset] <= top
+        open_nodes[start : start + len(p)] = count / 4.0
+        yield (done + start + len(p)) / total
+    return open_nodes
 
 
 def join(covers: list[Cover]) -> Cover:
