@@ -65,17 +65,91 @@ def read_vertices(me: bpy.types.Mesh) -> np.ndarray:
 
 def read_triangles(me: bpy.types.Mesh, dtype=np.int64) -> np.ndarray:
     """The mesh's faces as (m, 3) triangles of ``dtype`` (n-gons triangulated for the maths
-    only). An all-triangle mesh is read from its face corners' vertices (".corner_vert") in one
-    block copy; other meshes through Blender's loop triangles."""
+    only), in Blender's loop-triangle order. An all-triangle mesh is read from its face corners'
+    vertices (".corner_vert") in one block copy; one of triangles and quads from those, its
+    faces' first corners and its positions, each quad split as Blender splits it
+    (_quad_corners); other meshes through Blender's loop triangles (a per-item read)."""
     corner_vert = np.empty(len(me.loops), dtype=np.int32)
     if len(corner_vert):
         me.attributes[".corner_vert"].data.foreach_get("value", corner_vert)
-    if len(corner_vert) == 3 * len(me.polygons):  # every face has at least 3 corners
+    faces = len(me.polygons)
+    if len(corner_vert) == 3 * faces:  # every face has at least 3 corners
         return corner_vert.reshape(-1, 3).astype(dtype, copy=False)
+    if len(corner_vert) <= 4 * faces:  # else some face has 5 or more: no quad split
+        start = np.empty(faces, dtype=np.int32)
+        me.polygons.foreach_get("loop_start", start)
+        positions = np.empty(len(me.vertices) * 3, dtype=np.float32)
+        me.attributes["position"].data.foreach_get("vector", positions)
+        corners = _quad_corners(corner_vert, start, positions.reshape(-1, 3))
+        if corners is not None:
+            return corner_vert[corners].astype(dtype, copy=False)
     me.calc_loop_triangles()
     corners = np.empty(len(me.loop_triangles) * 3, dtype=np.int32)
     me.loop_triangles.foreach_get("loops", corners)
     return corner_vert[corners].reshape(-1, 3).astype(dtype, copy=False)
+
+
+#: Relative margin of the quad split's sign tests, on top of a bound of the rounding of
+#: Blender's float32 tests: a quad nearer either test's edge is left to Blender's loop triangles
+_QUAD_MARGIN = 1e-4
+_QUAD_CHUNK = 1 << 16  # quads tested at once (their temporaries stay in the cache)
+
+
+def _quad_corners(corner_vert, start, positions) -> np.ndarray | None:
+    """(m, 3) corner indices of Blender's loop triangles when every face is a triangle or a
+    quad, face after face (else None). A quad is split 0 1 2 + 0 2 3, or 0 1 3 + 1 2 3 where the
+    diagonal 0-2 leaves it (is_quad_flip_v3_first_third_fast in Blender's mesh_tessellate.cc,
+    and its variant with the face normal); None also where any quad is too near the edge of
+    either test to be sure of Blender's float32 answer (_QUAD_MARGIN)."""
+    total = np.diff(start, append=np.int32(len(corner_vert)))
+    if len(total) and (total.min() < 3 or total.max() > 4):
+        return None
+    is_quad = total == 4
+    quad = np.flatnonzero(is_quad)
+    flip = np.zeros(len(quad), dtype=bool)
+    # float32 corners of magnitude up to L differ by up to ~2^-23 L each: Blender's cross
+    # products move by a few times that times the longest side (here with room to spare)
+    rounding = 2.0**-20 * float(np.abs(positions).max(initial=0.0))
+    for lo in range(0, len(quad), _QUAD_CHUNK):
+        first = start[quad[lo : lo + _QUAD_CHUNK]]
+        p0 = positions[corner_vert[first]].astype(np.float64)
+        d = [positions[corner_vert[first + k]] - p0 for k in (1, 2, 3)]  # exact differences
+        g = {(i, k): np.einsum("ij,ij->i", d[i], d[k]) for i in range(3) for k in range(i, 3)}
+        del p0, d
+        # a = d12 x d13, b = d14 x d13, n = d13 x (d14 - d12) (the face normal's way), by
+        # Binet-Cauchy from the dot products g of d12, d13, d14 (indices 0, 1, 2)
+        same = g[0, 2] * g[1, 1] - g[0, 1] * g[1, 2]  # a.b > 0: 1 and 3 on one side of 0-2
+        la = np.sqrt(np.maximum(g[0, 0] * g[1, 1] - g[0, 1] ** 2, 0.0))
+        lb = np.sqrt(np.maximum(g[2, 2] * g[1, 1] - g[1, 2] ** 2, 0.0))
+        t31, s31 = g[1, 2] - g[0, 1], g[2, 2] - 2.0 * g[0, 2] + g[0, 0]  # d31.d13, |d31|^2
+        ln = np.sqrt(np.maximum(g[1, 1] * s31 - t31**2, 0.0))
+        na = g[0, 1] * t31 - g[1, 1] * (g[0, 2] - g[0, 0])  # n.a
+        nb = g[1, 2] * t31 - g[1, 1] * (g[2, 2] - g[0, 2])  # n.b
+        edge = rounding * np.sqrt(np.maximum(np.maximum(g[0, 0], g[1, 1]), g[2, 2]))
+        del g
+        with np.errstate(divide="ignore", invalid="ignore"):  # degenerate: nan, not sure
+            ea, eb, en = (_QUAD_MARGIN + edge / w for w in (la, lb, ln))
+            sure = (np.abs(na) > (en + ea) * ln * la) & (np.abs(nb) > (en + eb) * ln * lb)
+            sure &= np.abs(same) > (ea + eb) * la * lb
+        # plain test: flip if a.b > 0; with the normal: keep 0-2 only if n.a > 0 > n.b
+        keep = (same < 0) & (na > 0) & (nb < 0)
+        flipped = (same > 0) & ((na > 0) == (nb > 0))
+        if not np.all(sure & (keep | flipped)):
+            return None
+        flip[lo : lo + len(first)] = flipped
+    split = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)  # a face's triangles' corners
+    if len(quad) == len(start):  # quads only: two triangles a face
+        out = (start[:, None, None] + split).reshape(-1, 3)
+        row = 2 * quad
+    else:
+        row = np.arange(len(start)) + np.cumsum(is_quad) - is_quad  # each face's first triangle
+        second = np.zeros(len(start) + len(quad), dtype=bool)
+        second[row[quad] + 1] = True
+        out = np.repeat(start, total - 2)[:, None] + split[second.view(np.int8)]
+    flipped = row[quad[flip]]  # 0 1 3 + 1 2 3
+    out[flipped, 2] += 1
+    out[flipped + 1, 0] += 1
+    return out
 
 
 def write_attributes(me: bpy.types.Mesh, values: dict[str, np.ndarray]) -> None:
