@@ -417,7 +417,7 @@ def build_cover(
     used = np.zeros(len(v), dtype=bool)
     used[tu.ravel()] = True
     corners = v[used]
-    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    lo, hi = _bounds(corners)
     projected = float(np.sum(area[up]))
     resolution = settings.resolution or auto_resolution(projected, lo, hi, settings)
     grid = fit_grid(lo, hi, resolution)
@@ -498,6 +498,12 @@ def _nothing_faces_up(cos: np.ndarray, angle: float, name: str) -> NoSnow:
     return NoSnow(f"{name} has no face within {angle:g} degrees of up ({hint})")
 
 
+def _bounds(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per coordinate, the lowest and highest of the (n, 3) points ``p``: one strided 1-D
+    reduction per column, several times faster than min(axis=0) of an (n, 3) array."""
+    return (np.array([f(p[:, k]) for k in range(p.shape[1])]) for f in (np.min, np.max))
+
+
 def _occluder_heights(surface, valid, grid, occluders, tol) -> np.ndarray:
     """Top-down max-height raster (ny, nx) of the occluders above the lowest valid surface node
     (-inf elsewhere); a node is under cover where it is above the surface. The input's own
@@ -509,7 +515,7 @@ def _occluder_heights(surface, valid, grid, occluders, tol) -> np.ndarray:
         ov = np.asarray(ov, dtype=np.float64).reshape(-1, 3)
         if not len(ov) or not len(ot):
             continue
-        lo, hi = ov.min(axis=0), ov.max(axis=0)
+        lo, hi = _bounds(ov)
         if hi[2] > floor and hi[0] >= grid.x0 and lo[0] <= x1 and hi[1] >= grid.y0 and lo[1] <= y1:
             rasterise_max(ov, ot, grid, out=sky, above=floor)
     return sky
@@ -964,9 +970,7 @@ def sky_exposure_steps(
         return np.zeros(0)
     occluders = [(np.asarray(ov, dtype=np.float64).reshape(-1, 3), ot) for ov, ot in occluders]
     occluders = [(ov, ot) for ov, ot in occluders if len(ov) and len(ot)]
-    # per column: a strided 1-D reduction is several times faster than min(axis=0) of (n, 3)
-    lo = np.array([v[:, k].min() for k in range(3)])
-    hi = np.array([v[:, k].max() for k in range(3)])
+    lo, hi = _bounds(v)
     scale = max(float(np.max(hi - lo)), float(np.max(np.abs(np.r_[lo, hi]))), 1e-3)
     step = max(float(np.max(hi[:2] - lo[:2])) / cells, 1e-6 * scale)
     grid = fit_grid(lo[:2] - step, hi[:2] + step, step)
