@@ -233,26 +233,36 @@ def rasterise_max_steps(
     tris = np.asarray(triangles).reshape(-1, 3)
     if tris.dtype != np.int32:  # int32 indices are used as they are (no 8-byte copy)
         tris = tris.astype(np.int64, copy=False)
-    lines = []  # per axis and vertex: the grid lines just below and just above it, and count
-    for axis, origin, step, n in ((0, grid.x0, grid.hx, grid.nx), (1, grid.y0, grid.hy, grid.ny)):
-        u = (p[:, axis] - origin) / step
+    xyz = [np.ascontiguousarray(p[:, k]) for k in range(3)]  # gathered from, chunk by chunk
+    lines = []  # per axis and vertex: 2 x the grid line just below it, + 1 if one lies just above
+    for u, origin, step, n in (
+        (xyz[0], grid.x0, grid.hx, grid.nx),
+        (xyz[1], grid.y0, grid.hy, grid.ny),
+    ):
+        u = (u - origin) / step
         below, over = (np.clip(np.floor(u + d), -2, n + 1).astype(np.int32) for d in (-1e-9, 1e-9))
-        lines.append((below, over, n))
+        over -= below  # 0 or 1
+        below *= 2
+        below += over
+        lines.append((below, n))
+        del u, over
     for lo in range(0, len(tris), _TRI_CHUNK):
         chunk = tris[lo : lo + _TRI_CHUNK]
         a, b, c = chunk[:, 0], chunk[:, 1], chunk[:, 2]
         holds = np.ones(len(chunk), dtype=bool)  # the triangle's box holds a node of the grid
-        for below, over, n in lines:
-            first = np.minimum(np.minimum(below[a], below[b]), below[c])
-            last = np.maximum(np.maximum(over[a], over[b]), over[c])
+        for code, n in lines:
+            ca, cb, cc = code[a], code[b], code[c]
+            first = np.minimum(np.minimum(ca, cb), cc) >> 1  # the lowest line below a corner
+            last = np.maximum(np.maximum(ca, cb), cc)
+            last = (last >> 1) + (last & 1)  # the highest line above one
             holds &= (last > first) & (last >= 0) & (first < n - 1)
-        _rasterise_chunk(p, chunk[holds], grid, out.reshape(-1), above)
+        _rasterise_chunk(xyz, chunk[holds], grid, out.reshape(-1), above)
         yield min(lo + _TRI_CHUNK, len(tris)) / len(tris)
     return out
 
 
-def _rasterise_chunk(p, tris, grid, flat, above) -> None:
-    x, y, z = (p[:, k] for k in range(3))
+def _rasterise_chunk(xyz, tris, grid, flat, above) -> None:
+    x, y, z = xyz
     a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
     e1x, e1y, e2x, e2y = x[b] - x[a], y[b] - y[a], x[c] - x[a], y[c] - y[a]
     det = e1x * e2y - e1y * e2x
