@@ -752,7 +752,9 @@ def _snap_boundary(cover: Cover, nodes, links, gradient, outlines, tol):
     dz = np.einsum("ij,ji->i", step, gradient.reshape(2, -1)[:, node])
     vertices, below = cover.vertices.copy(), cover.base.copy()
     moved = np.flatnonzero(np.any(step != 0, axis=1))
-    near = tris[np.isin(tris, boundary).any(axis=1)]  # the others are unmoved half cells
+    on_boundary = np.zeros(len(vertices), dtype=bool)
+    on_boundary[boundary] = True
+    near = tris[on_boundary[tris].any(axis=1)]  # the others are unmoved half cells
     for _ in range(8):  # undo the moves around folded or collapsed triangles
         vertices[boundary[moved], :2] = target[moved]
         vertices[boundary[moved], 2] = cover.vertices[boundary[moved], 2] + dz[moved]
