@@ -85,3 +85,5 @@ def test_doubtful_quads_and_ngons_are_left_to_blender(blank):
     ngons.append([9.5, 10.5, 0])
     me = _mesh(ngons, [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9, 10, 11, 12]])
     assert np.array_equal(mesh.read_triangles(me), _loop_triangles(me))
+    me = _mesh(ngons, [[0, 1, 2], [8, 9, 10, 11, 12]])  # 8 corners, 2 faces: no quads either
+    assert not _fast(me) and np.array_equal(mesh.read_triangles(me), _loop_triangles(me))
