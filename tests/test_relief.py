@@ -38,10 +38,11 @@ from snow_addon.core import names  # noqa: E402
 SIZE, PIXELS = 4.0, 384  # a 4 m patch, 1.04 cm pixels
 
 
-def _relief_map(scene, band=None, scale=1.0, values=None, footprint=SIZE / PIXELS):
-    """The relief height (m) of a flat patch seen from above, through debug term "relief";
-    ``footprint``: the pixel width (m) the shader is told."""
-    obj = flat_grid(scene, n=2, size=SIZE / scale)
+def _relief_map(scene, band=None, scale=1.0, values=None, footprint=SIZE / PIXELS, size=SIZE):
+    """The relief height (m) of a flat ``size`` m patch seen from above, through debug term
+    "relief"; ``footprint``: the pixel width (m) the shader is told. The material stays on the
+    patch, its debug term set."""
+    obj = flat_grid(scene, n=2, size=size / scale)
     obj.scale = (scale, scale, scale)
     if band is not None:
         obj.data[names.RELIEF_BAND_KEY] = band
@@ -50,7 +51,7 @@ def _relief_map(scene, band=None, scale=1.0, values=None, footprint=SIZE / PIXEL
     shader.set_params(mat, values or {})
     node = shader.group_node(mat)
     node.inputs[names.SOCKET_PIXEL_FOOTPRINT].default_value = (0.0, footprint, 0.0)
-    camera(scene, (0.0, 0.0, 1.0), distance=5.0, ortho_scale=SIZE)
+    camera(scene, (0.0, 0.0, 1.0), distance=5.0, ortho_scale=size)
     scene.render.filter_size = 0.01
     shader.set_debug(mat, "relief")
     img = render(scene, size=(PIXELS, PIXELS), samples=1)[..., 0]
@@ -98,3 +99,27 @@ def test_a_snow_surface_hands_its_band_to_the_shader(blank):
     assert band.wavelength_max == pytest.approx(snowfield.HANDOVER * 4.0 / 63)
     snow_scene.rebuild_surface(obj, snow_scene.SurfaceSettings(surface_type="thesis"))
     assert names.RELIEF_BAND_KEY not in obj.data  # the thesis field: the material's relief
+
+
+def test_the_shading_normal_is_the_normal_of_the_relief_height(blank):
+    """Round trip: the relief's shading normal (debug "normal") is the normal of its own
+    height map (debug "relief"), n = (-dh/dx, -dh/dy, 1) normalised, differenced in numpy
+    (1 m patch, 2 mm pixels; the shader told 1 cm pixels, so its finest wave is 4 cm: the
+    central difference keeps 99 % of that wave's slope)."""
+    size = 1.0
+    h = _relief_map(blank, band=(0.25, 0.002), footprint=0.01, size=size)
+    shader.set_debug(bpy.data.materials[shader.MATERIAL_NAME], "normal")
+    n = render(blank, size=(PIXELS, PIXELS), samples=1)[..., :3] * 2.0 - 1.0
+    # the image's axes in the world: columns along the camera's x, rows (bottom first) its y
+    axes = np.array(blank.camera.matrix_world.to_3x3()).T[:2]
+    along = n @ axes.T  # the normal's components along the image's columns and rows
+    d_row, d_col = np.gradient(h, size / PIXELS)
+    expected = np.stack([-d_col, -d_row, np.ones_like(h)], axis=-1)
+    expected /= np.linalg.norm(expected, axis=-1, keepdims=True)
+    inner = (slice(2, -2), slice(2, -2))  # np.gradient's one-sided edges left out
+    for axis in (0, 1):
+        got, want = along[inner][..., axis].ravel(), expected[inner][..., axis].ravel()
+        assert np.std(want) > 0.02  # a relief that tilts the normal at all
+        assert np.corrcoef(got, want)[0, 1] > 0.97
+        assert np.polyfit(want, got, 1)[0] == pytest.approx(1.0, abs=0.08)
+    assert np.linalg.norm(n, axis=-1) == pytest.approx(1.0, abs=0.01)

@@ -117,6 +117,8 @@ FINGERPRINTS = {
     8: "3a91f5445674addc9a45d8a4940fb1282fd68d691f4b61b8906390eab9ebe67e",  # world crystals
     9: "c242fa7c468628fdfe5f872fc9e6ff172284703c3e8a9a235da1a92d47bd547e",  # metric normal
     10: "419edeeb40a81f0f3881a2ab4abb97d147a000f059089a789afafb0c64d0bbf1",  # measured relief
+    11: "c1cf833acccebbfa370f517d1d098d0135e713f659739c9ceab669b3fd288726",  # relief normal by
+    # forward differences (nothing tripled by a Bump node), relief faded by distance, fewer nodes
 }
 
 

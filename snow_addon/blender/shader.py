@@ -62,7 +62,7 @@ from .nodes import NodeBuilder, vec
 __all__ = ["GLINT_AOV", "GROUP_NAME", "MATERIAL_NAME", "MATERIAL_TAG", "NODE_NAME", "REV_KEY"]
 
 #: Bump when the graph changes; older groups in a file are rebuilt in place on load/ensure.
-SHADER_REV = 10
+SHADER_REV = 11
 LIT_GLINTS_REV = 6  # the first revision whose "Glint Intensity" is a gain (lit glints)
 LEVEL_OFFSET = 1.0e6  # a crystal's cell of level s hashes as cell + (0, 0, s * LEVEL_OFFSET)
 #: W of the 4D white noises: COIN_W splits or merges a coarse cell, EXTRA_W draws the physical
@@ -80,6 +80,9 @@ ROUGHNESS_SPREAD = 0.25
 #: the finest relief wave the shader draws, in pixels: finer ones only add pixel noise to the
 #: bumped normal (and each octave costs three noise evaluations)
 RELIEF_PIXELS = 4.0
+#: Metres: the forward-difference step of the relief's normal (an eighth of the finest wave
+#: drawn, snowfield.CROSSOVER; the slope of that wave is then within 3 % of its derivative)
+RELIEF_STEP = 0.00125
 #: debug term 8 emits 0.5 + this x the relief height (m): 1 per cm
 RELIEF_DEBUG_PER_M = 100.0
 #: Stand-in for "no bound" in a MINIMUM (the physical mode has no horizon limit on its level)
@@ -430,9 +433,9 @@ def _sync_panels(iface, wanted_in: dict, panel_of: dict) -> None:
 
 class Frame(NamedTuple):
     """The shading point (world space unless said): N, V (to the eye), L (to the sun), H,
-    V.L, normalised curvature k, camera ray?, object-space position and normal, world metres
-    per object unit along each object axis (_world_axis_lengths), the position in those
-    metres, and a pixel's width on the surface (m)."""
+    V.L, normalised curvature k, camera ray?, object-space position and normal, the object's
+    axes in the world and their lengths, world metres per object unit (_world_axes), the
+    position in those metres, and a pixel's width on the surface (m)."""
 
     normal: bpy.types.NodeSocket
     view: bpy.types.NodeSocket
@@ -443,6 +446,7 @@ class Frame(NamedTuple):
     is_camera: bpy.types.NodeSocket
     position: bpy.types.NodeSocket
     object_normal: bpy.types.NodeSocket
+    axes: tuple  # M x, M y, M z: the object's unit axes in world metres
     lengths: bpy.types.NodeSocket
     metres: bpy.types.NodeSocket
     pixel: bpy.types.NodeSocket
@@ -455,7 +459,7 @@ class Albedo(NamedTuple):
 
 class Relief(NamedTuple):
     normal: bpy.types.NodeSocket  # bumped normal
-    detailed: bpy.types.NodeSocket  # Diffuse(albedo, bump, varied roughness)
+    detailed: bpy.types.NodeSocket  # Diffuse(albedo, bump, varied roughness), faded by distance
     displacement: bpy.types.NodeSocket
     height: bpy.types.NodeSocket  # the bump's height (m)
 
@@ -516,7 +520,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
     i_is = _in_scattering(b, p, frame.k)
     i_ss = _subsurface(b, p, frame)
     albedo = _albedo(b, p, frame, i_is, i_ss)
-    relief = _relief(b, p, frame, albedo.albedo)
+    relief = _relief(b, p, frame, albedo)
     crystals = _crystals(b, p, frame)
     mask = _glint_mask(b, p, frame, crystals)
     glints = _glints(b, p, frame, crystals, mask)
@@ -525,7 +529,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
     )
     phys = _physical(b, p, frame, relief.normal, crystals, mask, glints.prism_pick)
     any_mask = b.lerp(mask.mask, phys.mask, p["Physical Mode"])
-    terms = (frame.k, i_is, i_ss, any_mask, crystals, relief.height)
+    terms = (frame.k, i_is, i_ss, any_mask, crystals, relief)
     empirical = (albedo.plain, lit.closure, glints, relief.displacement)
     _outputs(b, p, frame, empirical, phys, terms)
 
@@ -536,7 +540,7 @@ def _frame(b: NodeBuilder, p) -> Frame:
     v = geo.outputs["Incoming"]
     light = b.vmath("NORMALIZE", p[SOCKET_SUN_DIRECTION])
     coords = b.node("ShaderNodeTexCoord")
-    lengths = _world_axis_lengths(b)
+    axes, lengths = _world_axes(b)
     return Frame(
         normal=geo.outputs["Normal"],
         view=v,
@@ -547,6 +551,7 @@ def _frame(b: NodeBuilder, p) -> Frame:
         is_camera=b.node("ShaderNodeLightPath").outputs["Is Camera Ray"],
         position=coords.outputs["Object"],
         object_normal=coords.outputs["Normal"],
+        axes=axes,
         lengths=lengths,
         metres=b.vmath("MULTIPLY", coords.outputs["Object"], lengths),
         pixel=_pixel_width(b, p, geo.outputs["Normal"], v),
@@ -578,8 +583,10 @@ def _in_scattering(b: NodeBuilder, p, k):
         "EXPONENT", b.math("DIVIDE", b.square(b.math("SUBTRACT", k, p["Mu"])), minus_two_sigma)
     )
     bell0 = b.math("EXPONENT", b.math("DIVIDE", b.square(p["Mu"]), minus_two_sigma))
-    quad = b.math("MULTIPLY", b.square(k), b.math("DIVIDE", p["Epsilon"], b.square(p["Mu"])))
-    curve = b.math("ADD", b.math("ADD", bell, quad), b.math("SUBTRACT", 1.0, bell0))
+    quad_bell = b.math(  # epsilon k^2 / mu^2 + bell
+        "MULTIPLY_ADD", b.square(k), b.math("DIVIDE", p["Epsilon"], b.square(p["Mu"])), bell
+    )
+    curve = b.math("ADD", quad_bell, b.math("SUBTRACT", 1.0, bell0))
     absolute = b.lerp(1.0, b.math("MAXIMUM", curve, p["Floor"]), b.math("GREATER_THAN", k, 0.0))
     return b.lerp(absolute, b.math("MAXIMUM", absolute, 1.0), p["Relative Suppression"])
 
@@ -602,7 +609,10 @@ def _albedo(b: NodeBuilder, p, frame: Frame, i_is, i_ss) -> Albedo:
     b.section()
     lit = b.vmath("SCALE", p["Base Color"], scale=i_is)
     blue = b.vmath("SUBTRACT", lit, b.vmath("SCALE", p["Subsurface Color"], scale=i_ss))
-    height = b.math("MULTIPLY_ADD", b.attribute(ATTR_RELATIVE_HEIGHT), p["Local Height"], 1.0)
+    # 1 + h local height as a product and a sum, which Cycles folds away at local height 0
+    height = b.math(
+        "ADD", b.math("MULTIPLY", b.attribute(ATTR_RELATIVE_HEIGHT), p["Local Height"]), 1.0
+    )
     albedo = b.vmath("SCALE", b.vmath("MAXIMUM", blue, (0.0, 0.0, 0.0)), scale=height)
     plain = b.node("ShaderNodeBsdfDiffuse")
     b.feed(plain.inputs["Color"], albedo)
@@ -610,11 +620,12 @@ def _albedo(b: NodeBuilder, p, frame: Frame, i_is, i_ss) -> Albedo:
     return Albedo(albedo, plain.outputs[0])
 
 
-def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
+def _relief(b: NodeBuilder, p, frame: Frame, albedo: Albedo) -> Relief:
     """Micro relief: the snow texture the mesh leaves to the shader (core.snowfield.shader_band:
     wavelengths below the mesh's handover), as an fBm over the object's XY whose octaves gain
     snowfield.RELIEF_ROUGHNESS (the measured fractal slope) and stop at the pixel, as a bump
-    (or true displacement) and as the varied micro-occlusion roughness.
+    (or true displacement) and as the varied micro-occlusion roughness; faded out where even
+    its longest wave is under RELIEF_PIXELS pixels.
 
     The band's longest wavelength w and RMS height come from the mesh's RELIEF_BAND_KEY in
     object units (a snow surface writes it), else w = 1 / "Relief Scale" and the measured
@@ -624,13 +635,8 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
     source = b.node("ShaderNodeAttribute", attribute_type="OBJECT", attribute_name=RELIEF_BAND_KEY)
     b.feed(band.inputs[0], source.outputs["Vector"])
     has_band = b.math("GREATER_THAN", band.outputs["X"], 0.0)
-    # world metres per object unit, sqrt(mean square axis length): |M (1, 1, 1) / sqrt 3|
-    # (one transform: the nodes feeding the noise are evaluated three times by the bump)
-    diagonal = b.node(
-        "ShaderNodeVectorTransform", vector_type="VECTOR", convert_from="OBJECT", convert_to="WORLD"
-    )
-    b.feed(diagonal.inputs["Vector"], (1.0 / math.sqrt(3.0),) * 3)
-    unit = b.vmath("LENGTH", diagonal.outputs["Vector"])
+    # world metres per object unit: the root mean square of the axis lengths
+    unit = b.math("MULTIPLY", b.vmath("LENGTH", frame.lengths), 1.0 / math.sqrt(3.0))
     fit_a, fit_b = snowfield.relief_fit()
     longest_object = b.lerp(  # object units
         b.math("DIVIDE", 1.0, b.math("MULTIPLY", p["Relief Scale"], unit)),
@@ -646,30 +652,26 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
     # the fBm's octaves: all of the band's (down to the smallest crystals) set its variance;
     # drawn are those wider than RELIEF_PIXELS pixels and the crystal regime (snowfield.CROSSOVER,
     # where the crystals' glints and micro-occlusion take over)
-    octaves = b.math("LOGARITHM", b.math("DIVIDE", longest, snowfield.TEXTURE_INNER), 2.0)
     finest = b.math("MAXIMUM", b.math("MULTIPLY", frame.pixel, RELIEF_PIXELS), snowfield.CROSSOVER)
     drawn = b.math("LOGARITHM", b.math("DIVIDE", longest, finest), 2.0)
-    # 2D: the relief is a height over the object's XY plane (a snow surface's ground), and
-    # half the cost of 3D noise, which the bump evaluates three times
-    noise = b.node("ShaderNodeTexNoise", noise_dimensions="2D", normalize=False)
-    b.feed(noise.inputs["Vector"], frame.position)
-    b.feed(noise.inputs["Scale"], b.math("DIVIDE", 1.0, longest_object))
-    b.feed(noise.inputs["Detail"], b.math("MAXIMUM", drawn, 0.0))
-    noise.inputs["Roughness"].default_value = snowfield.RELIEF_ROUGHNESS
-    # the fBm of all the octaves has standard deviation PERLIN_STD sqrt(sum r^2i): unit noise
+    # 2D: the relief is a height over the object's XY plane (a snow surface's ground)
+    step = b.math("DIVIDE", RELIEF_STEP, unit)  # object units
+    waves = (b.math("DIVIDE", 1.0, longest_object), b.math("MAXIMUM", drawn, 0.0))
+    heights = [
+        _relief_noise(b, offset, *waves)
+        for offset in (frame.position, *_offsets(b, frame.position, step))
+    ]
+    # the fBm of all N = log2(longest / snowfield.TEXTURE_INNER) octaves has standard deviation
+    # PERLIN_STD sqrt(sum_0^N r^2i), the sum (1 - r^2 (r^2)^N) / (1 - r^2) with
+    # (r^2)^N = (longest / inner)^log2(r^2): one power of the wavelength
     r2 = snowfield.RELIEF_ROUGHNESS**2
-    power_sum = b.math(
-        "DIVIDE", b.math("SUBTRACT", 1.0, b.math("POWER", r2, b.math("ADD", octaves, 1.0))), 1 - r2
-    )
-    per_unit = b.math("DIVIDE", 1.0 / PERLIN_STD, b.math("SQRT", power_sum))
-    unit_noise = b.math("MULTIPLY", noise.outputs["Fac"], per_unit)
+    tail = r2 * snowfield.TEXTURE_INNER ** -math.log2(r2)
+    share = b.math("MULTIPLY_ADD", b.math("POWER", longest, math.log2(r2)), -tail, 1.0)
+    per_unit = b.math("DIVIDE", math.sqrt(1.0 - r2) / PERLIN_STD, b.math("SQRT", share))
+    unit_noise = b.math("MULTIPLY", heights[0], per_unit)
     metres = b.math("MULTIPLY", per_unit, b.math("MULTIPLY", rms, p["Relief Strength"]))
-    height = b.math("MULTIPLY", noise.outputs["Fac"], metres)
-    bump = b.node("ShaderNodeBump")
-    # the noise is the height, the metres per unit its distance: the bump evaluates only what
-    # feeds its height three times
-    b.feed(bump.inputs["Height"], noise.outputs["Fac"])
-    b.feed(bump.inputs["Distance"], metres)
+    height = b.math("MULTIPLY", heights[0], metres)
+    normal = _bumped_normal(b, frame, heights, b.math("DIVIDE", metres, step))
     varied = b.math(  # roughness x (1 + spread x noise x unit relief)
         "MULTIPLY",
         p["Rough Diffuse"],
@@ -682,22 +684,80 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo) -> Relief:
         clamp=True,
     )
     detailed = b.node("ShaderNodeBsdfDiffuse")
-    b.feed(detailed.inputs["Color"], albedo)
+    b.feed(detailed.inputs["Color"], albedo.albedo)
     b.feed(detailed.inputs["Roughness"], varied)
-    b.feed(detailed.inputs["Normal"], bump.outputs["Normal"])
+    b.feed(detailed.inputs["Normal"], normal)
+    # where even the longest wave is under RELIEF_PIXELS pixels the relief fades out over an
+    # octave into the plain diffuse, and Cycles skips all that only feeds it
+    fade = b.math("ADD", drawn, 1.0, clamp=True)
     disp = b.node("ShaderNodeDisplacement")
     disp.inputs["Midlevel"].default_value = 0.0
     b.feed(disp.inputs["Height"], unit_noise)
     b.feed(disp.inputs["Scale"], p["Displacement"])
-    return Relief(bump.outputs["Normal"], detailed.outputs[0], disp.outputs["Displacement"], height)
+    return Relief(
+        normal,
+        b.shader_mix(fade, albedo.plain, detailed.outputs[0]),
+        disp.outputs["Displacement"],
+        height,
+    )
 
 
-def _world_axis_lengths(b: NodeBuilder):
-    """(|M x|, |M y|, |M z|): world metres per object unit along each object axis, M the
-    full object-to-world matrix (parents and instancing included; > 0 when mirrored)."""
+def _relief_noise(b: NodeBuilder, position, scale, detail):
+    """The relief's fBm (unnormalised 2D Perlin, octave gain snowfield.RELIEF_ROUGHNESS) at
+    ``position`` (object units), ``scale`` waves per object unit, ``detail`` (>= 0) octaves
+    past the first."""
+    noise = b.node("ShaderNodeTexNoise", noise_dimensions="2D", normalize=False)
+    b.feed(noise.inputs["Vector"], position)
+    b.feed(noise.inputs["Scale"], scale)
+    b.feed(noise.inputs["Detail"], detail)
+    noise.inputs["Roughness"].default_value = snowfield.RELIEF_ROUGHNESS
+    return noise.outputs["Fac"]
+
+
+def _offsets(b: NodeBuilder, position, step):
+    """``position`` moved ``step`` object units along the object's x and along its y."""
+    moved = []
+    for axis in ("X", "Y"):
+        offset = b.node("ShaderNodeCombineXYZ")
+        b.feed(offset.inputs[axis], step)
+        moved.append(b.vmath("ADD", position, offset.outputs[0]))
+    return moved
+
+
+def _bumped_normal(b: NodeBuilder, frame: Frame, heights, per_step):
+    """The relief's shading normal: N minus the surface gradient of the height (bump mapping,
+    Blinn 1978), from forward differences of the object-XY height field: ``heights`` at P,
+    P + step x and P + step y (object units), ``per_step`` metres of height per unit of
+    difference and per step.
+
+    The differences are the gradient's components along the world vectors M x and M y, and
+    along M z it is 0 (a 2D field), so the world gradient is d_x (M y x M z) / det + d_y
+    (M z x M x) / det (the reciprocal basis of M's columns, det = M x . (M y x M z): exact
+    for any affine M, sheared or mirrored). Unlike the Bump node, nothing feeding the height
+    is evaluated three times: only the fBm itself."""
+    mx, my, mz = frame.axes
+    yz = b.vmath("CROSS_PRODUCT", my, mz)
+    zx = b.vmath("CROSS_PRODUCT", mz, mx)
+    d_x = b.math("SUBTRACT", heights[1], heights[0])
+    d_y = b.math("SUBTRACT", heights[2], heights[0])
+    along = b.vmath("MULTIPLY_ADD", vec(b, d_x), yz, b.vmath("SCALE", zx, scale=d_y))
+    gradient = b.vmath(
+        "SCALE", along, scale=b.math("DIVIDE", per_step, b.vmath("DOT_PRODUCT", mx, yz))
+    )
+    # its part along the surface: N - (g - (g.N) N) is (1 + g.N) N - g
+    normal = frame.normal
+    lift = b.math("ADD", b.vmath("DOT_PRODUCT", gradient, normal), 1.0)
+    return b.vmath("NORMALIZE", b.vmath("SUBTRACT", b.vmath("SCALE", normal, scale=lift), gradient))
+
+
+def _world_axes(b: NodeBuilder):
+    """((M x, M y, M z), (|M x|, |M y|, |M z|)): the object's axes in the world and world
+    metres per object unit along each, M the full object-to-world matrix (parents and
+    instancing included; the lengths > 0 when mirrored)."""
     lengths = b.node("ShaderNodeCombineXYZ")
-    axes = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-    for axis, out in zip(axes, lengths.inputs, strict=True):
+    axes = []
+    units = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    for axis, out in zip(units, lengths.inputs, strict=True):
         world = b.node(
             "ShaderNodeVectorTransform",
             vector_type="VECTOR",
@@ -705,8 +765,9 @@ def _world_axis_lengths(b: NodeBuilder):
             convert_to="WORLD",
         )
         b.feed(world.inputs["Vector"], axis)
-        b.feed(out, b.vmath("LENGTH", world.outputs["Vector"]))
-    return lengths.outputs[0]
+        axes.append(world.outputs["Vector"])
+        b.feed(out, b.vmath("LENGTH", axes[-1]))
+    return tuple(axes), lengths.outputs[0]
 
 
 def _crystals(b: NodeBuilder, p, frame: Frame) -> Crystals:
@@ -750,17 +811,15 @@ def _crystal_facing(b: NodeBuilder, p, normal, u1, u2):
     facing vector: that vector turned into the hemisphere of ``normal``, or the mesh's
     per-vertex facing vector where "Crystal Source" is 1)."""
     z = b.math("MULTIPLY_ADD", u1, 2.0, -1.0)
-    radius = b.math(
-        "SQRT", b.math("MAXIMUM", b.math("SUBTRACT", 1.0, b.math("MULTIPLY", z, z)), 0.0)
-    )
+    radius = b.math("SQRT", b.math("SUBTRACT", 1.0, b.math("MULTIPLY", z, z)))  # sqrt is safe
     phi = b.math("MULTIPLY", u2, 2.0 * math.pi)
     sphere = b.node("ShaderNodeCombineXYZ")
     b.feed(sphere.inputs["X"], b.math("MULTIPLY", radius, b.math("COSINE", phi)))
     b.feed(sphere.inputs["Y"], b.math("MULTIPLY", radius, b.math("SINE", phi)))
     b.feed(sphere.inputs["Z"], z)
     sphere = sphere.outputs[0]
-    side = b.math("SIGN", b.math("ADD", b.vmath("DOT_PRODUCT", sphere, normal), 1e-9))
-    cell_facing = b.vmath("SCALE", sphere, scale=side)
+    # sphere where sphere . N > 0, else -sphere: faceforward(A, B, C) is A where C . B < 0
+    cell_facing = b.vmath("FACEFORWARD", sphere, sphere, b.vmath("SCALE", normal, scale=-1.0))
     mesh_vt = b.node(
         "ShaderNodeVectorTransform", vector_type="VECTOR", convert_from="OBJECT", convert_to="WORLD"
     )
@@ -813,18 +872,18 @@ def _glints(b: NodeBuilder, p, frame: Frame, crystals: Crystals, mask: GlintMask
     b.feed(hsv.inputs[1], p["Prism Saturation"])
     hsv.inputs[2].default_value = 1.0
     tint = b.vlerp((1.0, 1.0, 1.0), hsv.outputs["Color"], coloured)
-    radiance = b.vmath(
+    sparkle = b.vmath(
         "SCALE",
         tint,
         scale=b.math(
-            "MULTIPLY",
-            b.math("MULTIPLY", mask.mask, p["Thesis Glints"]),
-            b.math("MULTIPLY", p["Glint Intensity"], mask.cone_scale),
+            "MULTIPLY", mask.mask, b.math("MULTIPLY", p["Glint Intensity"], mask.cone_scale)
         ),
     )
+    # "Thesis Glints" as the Strength: at 0 Cycles drops the emission and all that feeds it
     emission = b.node("ShaderNodeEmission")
-    b.feed(emission.inputs["Color"], radiance)
-    emission.inputs["Strength"].default_value = 1.0
+    b.feed(emission.inputs["Color"], sparkle)
+    b.feed(emission.inputs["Strength"], p["Thesis Glints"])
+    radiance = b.vmath("SCALE", sparkle, scale=p["Thesis Glints"])
     return Glints(radiance, emission.outputs[0], prism_pick, tint)
 
 
@@ -848,14 +907,17 @@ def _lit_glints(b: NodeBuilder, p, frame: Frame, crystals: Crystals, gates, albe
     b.feed(fresnel.inputs["IOR"], p["Ice IOR"])
     b.feed(fresnel.inputs["Normal"], facet)
     # the facet's mirror direction R = 2 (V.m) m - V must leave above the surface, R.N > 0
-    # (else its light is lost below the horizon: a dark speck); that needs V.m > 0 too
-    mirror_up = b.math(
-        "MULTIPLY_ADD",
-        b.vmath("DOT_PRODUCT", frame.view, facet),
-        b.math("MULTIPLY", b.vmath("DOT_PRODUCT", facet, frame.normal), 2.0),
-        b.math("MULTIPLY", b.vmath("DOT_PRODUCT", frame.view, frame.normal), -1.0),
+    # (else its light is lost below the horizon: a dark speck): (V.m)(m.N) > (N.V) / 2, which
+    # needs V.m > 0 too (N.V the pixel width's own, so Cycles computes it once)
+    seen = b.math(
+        "GREATER_THAN",
+        b.math(
+            "MULTIPLY",
+            b.vmath("DOT_PRODUCT", frame.view, facet),
+            b.vmath("DOT_PRODUCT", facet, frame.normal),
+        ),
+        b.math("MULTIPLY", b.vmath("DOT_PRODUCT", frame.normal, frame.view), 0.5),
     )
-    seen = b.math("GREATER_THAN", mirror_up, 0.0)
     lit = b.math("MULTIPLY", b.math("SUBTRACT", 1.0, p["Thesis Glints"]), keep)
     weight = b.math(
         "MULTIPLY",
@@ -938,7 +1000,7 @@ def _outputs(b: NodeBuilder, p, frame, empirical, phys, terms) -> None:
 
 def _debug_terms(b: NodeBuilder, p, frame: Frame, terms):
     """(Emission of the term the "Debug Output" selector picks (params.DEBUG_TERMS), selector
-    on?). ``terms``: (k, I_is, I_ss, glint mask of the mode, Crystals, relief height m)."""
+    on?). ``terms``: (k, I_is, I_ss, glint mask of the mode, Crystals, Relief)."""
     b.section()
     k, i_is, i_ss, any_mask, crystals, relief = terms
     sel = p[SOCKET_DEBUG_OUTPUT]
@@ -949,14 +1011,16 @@ def _debug_terms(b: NodeBuilder, p, frame: Frame, terms):
         (4.0, any_mask),
         (5.0, b.math("MULTIPLY_ADD", frame.cos_vl, 0.5, 0.5)),
         (7.0, crystals.level),
-        (8.0, b.math("MULTIPLY_ADD", relief, RELIEF_DEBUG_PER_M, 0.5)),
+        (8.0, b.math("MULTIPLY_ADD", relief.height, RELIEF_DEBUG_PER_M, 0.5)),
     ):
         term = b.math("MULTIPLY_ADD", b.equals(sel, index), value, term)
     crystal_id = b.node("ShaderNodeCombineXYZ")
     for socket, value in zip(crystal_id.inputs, (any_mask, crystals.u1, crystals.u2), strict=True):
         b.feed(socket, value)
     debug = b.node("ShaderNodeEmission")
-    b.feed(debug.inputs["Color"], b.vlerp(vec(b, term), crystal_id.outputs[0], b.equals(sel, 6.0)))
+    colour = b.vlerp(vec(b, term), crystal_id.outputs[0], b.equals(sel, 6.0))
+    normal = b.vmath("MULTIPLY_ADD", relief.normal, (0.5, 0.5, 0.5), (0.5, 0.5, 0.5))
+    b.feed(debug.inputs["Color"], b.vlerp(colour, normal, b.equals(sel, 9.0)))
     debug.inputs["Strength"].default_value = 1.0
     return debug.outputs[0], b.math("GREATER_THAN", sel, 0.5)
 
@@ -1018,8 +1082,8 @@ def _crystal_level(b: NodeBuilder, p, lattice, normal, rays, alphas):
     b.feed(coin.inputs["Vector"], coarse)
     coin.inputs["W"].default_value = COIN_W
     merged = b.math("LESS_THAN", coin.outputs["Value"], b.math("SUBTRACT", continuous, base))
-    shrink = b.math("MULTIPLY", base_shrink, b.math("MULTIPLY_ADD", merged, -0.5, 1.0))
-    return b.math("ADD", base, merged), shrink
+    level = b.math("ADD", base, merged)
+    return level, b.math("POWER", 0.5, level)
 
 
 # -- physical mode ------------------------------------------------------------------------

@@ -459,7 +459,8 @@ PARAMS: tuple[Param, ...] = (
 #: Debug output selector values (socket "Debug Output"): emission of one term.
 #: "vl" emits (1 + V.L) / 2; "crystal" emits (glint mask, cell random 1, cell random 2): the
 #: randoms identify each crystal (scripts/bench/glints.py tracks sparkles by them); "level"
-#: emits the crystal's level of detail (core.lod).
+#: emits the crystal's level of detail (core.lod); "relief" 0.5 + the micro relief's height
+#: x 100 /m; "normal" the relief's shading normal n (world) as 0.5 + n / 2.
 DEBUG_TERMS: dict[str, int] = {
     "off": 0,
     "k": 1,
@@ -470,6 +471,7 @@ DEBUG_TERMS: dict[str, int] = {
     "crystal": 6,
     "level": 7,
     "relief": 8,
+    "normal": 9,
 }
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}
