@@ -324,7 +324,12 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
             try:
                 if not computed:
                     raise ValueError("; ".join(skipped) or "nothing selected")
-                snow_material()  # a clash with a user's node group: before any write
+                # the node group in stages (a first Apply builds ~500 nodes: seconds), then
+                # the material; a clash with a user's node group raises here, before any write
+                yield from snow_curvature.scaled(
+                    shader.ensure_group_steps(), _APPLY_COMPUTED, _APPLY_MATERIAL
+                )
+                snow_material()
                 edge = math.degrees(self.angle), math.degrees(self.coverage_softness)
                 if self._coverage():
                     yield _APPLY_MATERIAL

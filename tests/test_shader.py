@@ -134,6 +134,27 @@ def test_graph_changes_bump_the_shader_revision(blank):
     assert len(bpy.data.node_groups) == 1  # the scratch tree is gone
 
 
+def test_the_group_builds_in_stages_and_a_stopped_build_leaves_no_group(blank):
+    """Apply builds the ~500-node group in stages (Escape between them): the shares rise to 1,
+    a build closed part way removes the group it made, and a full one is the same graph."""
+    steps = shader.ensure_group_steps()
+    first = [next(steps) for _ in range(3)]
+    assert 0.0 < first[0] < first[1] < first[2] < 1.0
+    steps.close()
+    assert shader.GROUP_NAME not in bpy.data.node_groups
+    shares = []
+    steps = shader.ensure_group_steps()
+    while True:
+        try:
+            shares.append(next(steps))
+        except StopIteration as done:
+            group = done.value
+            break
+    assert shares == sorted(shares) and shares[-1] == 1.0 and len(shares) >= 5
+    assert shader.graph_fingerprint(group) == FINGERPRINTS[shader.SHADER_REV]
+    assert list(shader.ensure_group_steps()) == []  # current: nothing to build
+
+
 def test_a_file_from_before_the_lit_glints_gets_their_gain(blank):
     """Rev 5 stored the sparkles' emission radiance in "Glint Intensity": after the upgrade a
     sparkling material has the default gain and lit glints, one without sparkles none."""

@@ -32,7 +32,8 @@ class NodeBuilder:
             socket.default_value = value
 
     def math(self, op, a, b=0.0, c=0.0, clamp=False):
-        n = self.node("ShaderNodeMath", operation=op, use_clamp=clamp)
+        # each property set updates the whole tree (~0.7 ms at 400 nodes): defaults left alone
+        n = self.node("ShaderNodeMath", operation=op, **({"use_clamp": True} if clamp else {}))
         for socket, value in zip(n.inputs, (a, b, c), strict=False):
             self.feed(socket, value)
         return n.outputs[0]

@@ -34,11 +34,13 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Generator
 from typing import NamedTuple
 
 import bpy
 
 from ..core import glitter, lod, params, physical, snowfield
+from ..core.curvature import finish
 from ..core.names import (
     ATTR_CURVATURE,
     ATTR_GLINT_FACING,
@@ -85,6 +87,8 @@ RELIEF_PIXELS = 4.0
 RELIEF_STEP = 0.00125
 #: debug term 8 emits 0.5 + this x the relief height (m): 1 per cm
 RELIEF_DEBUG_PER_M = 100.0
+#: Nodes of a full build (~500), for the build's progress (ensure_group_steps)
+BUILD_NODES = 500
 #: Stand-in for "no bound" in a MINIMUM (the physical mode has no horizon limit on its level)
 NO_BOUND = 1e30
 #: Colour-ramp stops of a prism's dispersion colours (a ColorRamp holds at most 32 elements)
@@ -134,6 +138,13 @@ EXTRA_INPUTS = (
 
 def ensure_group() -> bpy.types.ShaderNodeTree:
     """Return the node group, creating it or upgrading an older revision in place."""
+    return finish(ensure_group_steps())
+
+
+def ensure_group_steps() -> Generator[float, None, bpy.types.ShaderNodeTree]:
+    """ensure_group in stages: yields the share of the graph built between two model terms (a
+    build is ~500 nodes, seconds of nodes.new), returns the group. A build stopped part way
+    (an exception, or the generator closed: Escape) removes the group it made, if unused."""
     group = bpy.data.node_groups.get(GROUP_NAME)
     if group is not None and group.bl_idname != "ShaderNodeTree":
         raise TypeError(f"'{GROUP_NAME}' exists but is a {group.bl_idname}; rename it first")
@@ -144,8 +155,8 @@ def ensure_group() -> bpy.types.ShaderNodeTree:
         return group  # current, or saved by a newer add-on: never downgraded
     try:
         _sync_interface(group)
-        _build_graph(group)
-    except Exception:
+        yield from _build_graph(group)
+    except BaseException:
         if group.users == 0:
             bpy.data.node_groups.remove(group)
         raise
@@ -510,28 +521,41 @@ class Physical(NamedTuple):
     mask: bpy.types.NodeSocket  # the facet lobe's mask
 
 
-def _build_graph(group: bpy.types.ShaderNodeTree) -> None:
-    """Rebuild the group's nodes: each model term in its own function, wired here."""
+def _build_graph(group: bpy.types.ShaderNodeTree) -> Generator[float, None, None]:
+    """Rebuild the group's nodes: each model term in its own function, wired here; yields the
+    share built after each (by node count, of a full build's BUILD_NODES)."""
     group.nodes.clear()
     b = NodeBuilder(group)
+
+    def built():
+        return min(len(group.nodes) / BUILD_NODES, 1.0)
+
     p = b.node("NodeGroupInput").outputs
     frame = _frame(b, p)
     p = shader_brf.snow_inputs(b, p, frame)  # grain albedo, sun BRF (issue 16)
     i_is = _in_scattering(b, p, frame.k)
     i_ss = _subsurface(b, p, frame)
     albedo = _albedo(b, p, frame, i_is, i_ss)
+    yield built()
     relief = _relief(b, p, frame, albedo)
+    yield built()
     crystals = _crystals(b, p, frame)
+    yield built()
     mask = _glint_mask(b, p, frame, crystals)
     glints = _glints(b, p, frame, crystals, mask)
     lit = _lit_glints(
         b, p, frame, crystals, (mask.keep, glints.tint), albedo.albedo, relief.detailed
     )
-    phys = _physical(b, p, frame, relief.normal, crystals, mask, glints.prism_pick)
+    yield built()
+    phys = yield from _physical(
+        b, p, frame, relief.normal, crystals, mask, glints.prism_pick, built
+    )
+    yield built()
     any_mask = b.lerp(mask.mask, phys.mask, p["Physical Mode"])
     terms = (frame.k, i_is, i_ss, any_mask, crystals, relief)
     empirical = (albedo.plain, lit.closure, glints, relief.displacement)
     _outputs(b, p, frame, empirical, phys, terms)
+    yield 1.0
 
 
 def _frame(b: NodeBuilder, p) -> Frame:
@@ -932,8 +956,9 @@ def _lit_glints(b: NodeBuilder, p, frame: Frame, crystals: Crystals, gates, albe
     return LitGlints(b.shader_mix(weight, detailed, glossy.outputs[0]), weight)
 
 
-def _physical(b: NodeBuilder, p, frame: Frame, normal, crystals: Crystals, mask, prism_pick):
-    """The physical mode (core.physical): Fresnel ice facets and prisms over Burley snow."""
+def _physical(b: NodeBuilder, p, frame: Frame, normal, crystals: Crystals, mask, prism_pick, built):
+    """The physical mode (core.physical): Fresnel ice facets and prisms over Burley snow (a
+    generator: yields ``built()`` between the facets and the prisms, returns Physical)."""
     # three more randoms per crystal, independent of u1..u3: Blender's 3D White Noise has
     # Value = R and G = the 4D noise at W = 1 (and B at W = 2), so W must be none of those
     extra = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")
@@ -950,6 +975,7 @@ def _physical(b: NodeBuilder, p, frame: Frame, normal, crystals: Crystals, mask,
         crystals.alphas,
         crystals.shrink,
     )
+    yield built()
     _prism_colour, prism_weight, prism_closure = _physical_prisms(
         b,
         p,
