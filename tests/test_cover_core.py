@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from stages import run_stages
 
 from snow_addon.core import cover, terrain
 
@@ -603,13 +604,7 @@ def test_sky_exposure_in_steps_yields_per_chunk_and_equals_the_one_shot(monkeypa
     monkeypatch.setattr(cover, "_TRI_CHUNK", 100)
     monkeypatch.setattr(cover, "_SKY_VERTICES", 500)
     steps = cover.sky_exposure_steps(v, t, [roof, ledge], slope=40.0)
-    shares = []
-    while True:
-        try:
-            shares.append(next(steps))
-        except StopIteration as done:
-            got = done.value
-            break
+    shares, got = run_stages(steps)
     assert len(shares) >= len(t) // 100 + len(v) // 500
     assert np.all(np.diff(shares) >= 0.0) and shares[-1] == 1.0
     assert np.array_equal(got, want)

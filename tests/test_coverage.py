@@ -13,6 +13,7 @@ import scenes  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Vector  # noqa: E402
 from render_helpers import render  # noqa: E402
+from stages import run_stages  # noqa: E402
 
 from snow_addon import operators, properties  # noqa: E402
 from snow_addon.blender import compat, coverage, materials, mesh, shader  # noqa: E402
@@ -158,13 +159,7 @@ def test_the_masks_in_steps_equal_the_one_shot_and_reading_every_mesh_again(addo
     assert any(0.0 < m.mean() < 1.0 for m in want.values())  # something hides something
     monkeypatch.setattr(cover, "_TRI_CHUNK", 4)
     steps = coverage.coverage_masks_steps(objects, depsgraph, "", 50.0)
-    shares = []
-    while True:
-        try:
-            shares.append(next(steps))
-        except StopIteration as done:
-            got = done.value
-            break
+    shares, got = run_stages(steps)
     assert len(shares) > 3 * len(objects)
     assert np.all(np.diff(shares) >= 0.0) and shares[-1] == 1.0
     direct = coverage.coverage_masks(objects, depsgraph, "", 50.0)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.spatial import Delaunay
+from stages import run_stages
 
 from snow_addon.core import cover, curvature, surface
 from snow_addon.core.surface import CurvatureSettings
@@ -109,14 +110,8 @@ def test_curvature_is_scale_covariant(seed):
 
 def test_stages_report_progress_and_match_the_one_call():
     v, t = random_mesh(3)
-    shares = []
     steps = surface.snow_attribute_steps(v, t, CurvatureSettings("quadric"), 5)
-    while True:
-        try:
-            shares.append(next(steps))
-        except StopIteration as done:
-            staged = done.value
-            break
+    shares, staged = run_stages(steps)
     assert shares == sorted(shares) and shares[-1] == 1.0 and 0.0 < shares[0]
     whole = surface.snow_attributes(v, t, CurvatureSettings("quadric"), 5)
     assert staged.keys() == whole.keys()

@@ -10,6 +10,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from render_helpers import camera, flat_grid, render  # noqa: E402
+from stages import run_stages  # noqa: E402
 
 from snow_addon.blender import shader  # noqa: E402
 from snow_addon.core import model, params  # noqa: E402
@@ -142,14 +143,8 @@ def test_the_group_builds_in_stages_and_a_stopped_build_leaves_no_group(blank):
     assert 0.0 < first[0] < first[1] < first[2] < 1.0
     steps.close()
     assert shader.GROUP_NAME not in bpy.data.node_groups
-    shares = []
     steps = shader.ensure_group_steps()
-    while True:
-        try:
-            shares.append(next(steps))
-        except StopIteration as done:
-            group = done.value
-            break
+    shares, group = run_stages(steps)
     assert shares == sorted(shares) and shares[-1] == 1.0 and len(shares) >= 5
     assert shader.graph_fingerprint(group) == FINGERPRINTS[shader.SHADER_REV]
     assert list(shader.ensure_group_steps()) == []  # current: nothing to build
