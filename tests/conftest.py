@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 
 import pytest
 
@@ -13,6 +14,13 @@ try:
     import bpy
 except ImportError:  # core tests run without Blender
     bpy = None
+
+
+def pytest_configure(config):
+    """Node groups the tests build are cached in a folder of this run only (also for the
+    Blender subprocesses, which inherit it), never in the user's cache."""
+    if "SNOW_GROUP_CACHE" not in os.environ:
+        os.environ["SNOW_GROUP_CACHE"] = tempfile.mkdtemp(prefix="snow_group_cache_")
 
 
 @pytest.fixture

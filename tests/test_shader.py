@@ -135,9 +135,10 @@ def test_graph_changes_bump_the_shader_revision(blank):
     assert len(bpy.data.node_groups) == 1  # the scratch tree is gone
 
 
-def test_the_group_builds_in_stages_and_a_stopped_build_leaves_no_group(blank):
+def test_the_group_builds_in_stages_and_a_stopped_build_leaves_no_group(blank, monkeypatch):
     """Apply builds the ~500-node group in stages (Escape between them): the shares rise to 1,
     a build closed part way removes the group it made, and a full one is the same graph."""
+    monkeypatch.setenv("SNOW_GROUP_CACHE", "off")
     steps = shader.ensure_group_steps()
     first = [next(steps) for _ in range(3)]
     assert 0.0 < first[0] < first[1] < first[2] < 1.0

@@ -58,7 +58,7 @@ from ..core.names import (
     SOCKET_PIXEL_FOOTPRINT,
     SOCKET_SUN_DIRECTION,
 )
-from . import compat, materials, shader_brf
+from . import compat, group_cache, materials, shader_brf
 from .nodes import NodeBuilder, vec
 
 __all__ = ["GLINT_AOV", "GROUP_NAME", "MATERIAL_NAME", "MATERIAL_TAG", "NODE_NAME", "REV_KEY"]
@@ -150,6 +150,9 @@ def ensure_group_steps() -> Generator[float, None, bpy.types.ShaderNodeTree]:
         raise TypeError(f"'{GROUP_NAME}' exists but is a {group.bl_idname}; rename it first")
     old = None if group is None else group.get(REV_KEY, 0)
     if group is None:
+        group = group_cache.load(GROUP_NAME, SHADER_REV)
+        if group is not None:
+            return group
         group = bpy.data.node_groups.new(GROUP_NAME, "ShaderNodeTree")
     elif old >= SHADER_REV:
         return group  # current, or saved by a newer add-on: never downgraded
@@ -163,6 +166,7 @@ def ensure_group_steps() -> Generator[float, None, bpy.types.ShaderNodeTree]:
     if old is not None and old < LIT_GLINTS_REV:
         _migrate_glint_intensity(group)
     group[REV_KEY] = SHADER_REV
+    group_cache.store(group, SHADER_REV)
     return group
 
 
