@@ -31,3 +31,22 @@ def renders_to_stderr():
         sys.stdout.flush()
         os.dup2(saved, 1)
         os.close(saved)
+
+
+def cold_group_build() -> float:
+    """Build the snow node group into an empty cache folder of this process and remove it from
+    the file again, so the operator timed next appends it as on any machine that has used the
+    add-on once (blender.group_cache); returns the cold build's seconds (the first use ever)."""
+    import tempfile
+    import time
+
+    import bpy
+
+    from snow_addon.blender import shader
+
+    os.environ["SNOW_GROUP_CACHE"] = tempfile.mkdtemp(prefix="snow_bench_cache_")
+    start = time.perf_counter()
+    group = shader.ensure_group()
+    seconds = time.perf_counter() - start
+    bpy.data.node_groups.remove(group)
+    return round(seconds, 3)

@@ -149,6 +149,8 @@ def test_the_group_builds_in_stages_and_a_stopped_build_leaves_no_group(blank, m
     assert shares == sorted(shares) and shares[-1] == 1.0 and len(shares) >= 5
     assert shader.graph_fingerprint(group) == FINGERPRINTS[shader.SHADER_REV]
     assert list(shader.ensure_group_steps()) == []  # current: nothing to build
+    spots = {tuple(n.location) for n in group.nodes}  # laid out: no two nodes on one spot
+    assert len(spots) == len(group.nodes) and max(x for x, _y in spots) > 2000.0
 
 
 def test_a_file_from_before_the_lit_glints_gets_their_gain(blank):

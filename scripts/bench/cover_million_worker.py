@@ -16,6 +16,7 @@ import numpy as np
 from mathutils import Vector
 from mathutils.bvhtree import BVHTree
 
+from scripts.common import cold_group_build
 from snow_addon.blender import cover, mesh
 from snow_addon.core import cover as core
 from snow_addon.core import surface, terrain
@@ -69,6 +70,7 @@ if __name__ == "__main__":
     import snow_addon
 
     snow_addon.register()
+    out["group_build_s"] = cold_group_build()  # the operator appends it: a first use adds this
     bpy.data.meshes.remove(me)
     for o in bpy.context.view_layer.objects:
         o.select_set(o == obj)

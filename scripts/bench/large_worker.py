@@ -19,6 +19,7 @@ import bpy
 import numpy as np
 
 import snow_addon
+from scripts.common import cold_group_build
 from snow_addon import operators, properties
 from snow_addon.blender import mesh
 from snow_addon.core import names, terrain
@@ -115,6 +116,7 @@ def measure(side: int) -> dict:
     bpy.context.view_layer.update()
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
+    out["group_build_s"] = cold_group_build()  # Apply appends it: a first use adds this
     assert phase("apply_meyer", bpy.ops.snow.apply, out) == {"FINISHED"}
     with properties.updates_suspended():  # not the update callback: the operator, timed
         obj.snow_illumination.surface.curvature_method = "quadric"

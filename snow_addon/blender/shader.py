@@ -559,6 +559,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> Generator[float, None, None
     terms = (frame.k, i_is, i_ss, any_mask, crystals, relief)
     empirical = (albedo.plain, lit.closure, glints, relief.displacement)
     _outputs(b, p, frame, empirical, phys, terms)
+    b.place()
     yield 1.0
 
 
