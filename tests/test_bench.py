@@ -41,7 +41,7 @@ def test_quick_large_bench_reports_stages_and_memory():
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     row = json.loads(proc.stdout)["64k"]
-    assert row["finite"] and row["vertices"] == 256 * 256
+    assert row["finite"] and row["vertices"] == 256 * 256 and row["group_build_s"] > 0.0
     for phase in ("apply_meyer", "recompute_quadric"):
         fields = row[phase]
         assert fields["progress_updates"] > 10  # chunked work, not one stage per operator

@@ -304,8 +304,10 @@ if "preset_save" in ops:  # the built-in presets from the install folder, a user
         presets["apply"] = sorted(bpy.ops.snow.preset_apply(filepath=first))
     presets["save"] = sorted(bpy.ops.snow.preset_save(name="Test user"))
     presets["user"] = {name: str(path) for name, path in mod.user_presets().items()}
+cache_dir = os.path.join(user_dir, "cache")
+cache = sorted(os.listdir(cache_dir)) if os.path.isdir(cache_dir) else []
 mark("surface", ops=ops, files_before=files_before, files_after=tree(pkg_dir), presets=presets,
-     pkg_dir=pkg_dir, user_dir=user_dir, **surface)
+     pkg_dir=pkg_dir, user_dir=user_dir, cache=cache, **surface)
 
 def asset_libraries():
     return {lib.name: os.path.realpath(lib.path) for lib in prefs.filepaths.asset_libraries}
@@ -356,7 +358,7 @@ def installed(built_zip, tmp_path_factory) -> dict:
         "module": MODULE,
         "repo": os.path.realpath(ROOT),
     }
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "BLENDER_"))}
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "BLENDER_", "SNOW_"))}
     env["BLENDER_USER_RESOURCES"] = str(tmp / "user")
     # -I: no PYTHON* variables, no user site, no script folder on sys.path; -S: no site-packages.
     proc = subprocess.run(
@@ -423,6 +425,8 @@ def test_add_on_writes_nothing_into_its_install_folder(installed):
     assert step["presets"]["save"] == ["FINISHED"], installed["log"]
     saved = Path(step["presets"]["user"]["test_user"])
     assert saved.is_relative_to(step["user_dir"])
+    # the built node group is cached in the user folder too (blender.group_cache), one file
+    assert len(step["cache"]) == 1 and step["cache"][0].endswith(".blend"), step["cache"]
 
 
 def test_installed_asset_library_is_registered_and_its_material_renders(installed):
