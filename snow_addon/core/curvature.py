@@ -619,34 +619,56 @@ def _edge_steps(t: np.ndarray, n: int) -> Steps:
     """CSR (ptr int64, nbr int32) of each vertex's distinct edge neighbours (ascending, self
     excluded). The undirected edges lo << 32 | hi are sorted and made distinct in one int64
     buffer; its edges give each lo its higher neighbours; swapped to hi << 32 | lo and sorted
-    again, they give each hi its lower ones, listed first. Other passes work in chunks."""
+    again, they give each hi its lower ones, listed first. Other passes work in chunks.
+
+    The first sort runs as two halves on the thread pool: the keys are written split at a
+    vertex ``cut`` (lo below it first), so the sorted halves side by side are the sorted keys,
+    equal keys share a half, and each half counts the neighbours of its own vertices."""
     m = len(t)
     key = np.empty(3 * m, dtype=np.int64)
+    items = [(k, start) for k in range(3) for start in range(0, m, _STEP)]
+    cut = _cut(t, n)
 
-    def edges(k: int, start: int) -> None:
+    def lows(item: tuple) -> tuple:  # (edges of the chunk with lo below the cut, any self edge)
+        a, b = t[item[1] : item[1] + _STEP, item[0]], t[item[1] : item[1] + _STEP, _NEXT[item[0]]]
+        return np.count_nonzero(np.minimum(a, b) < cut), bool(np.any(a == b))
+
+    counts, selves = zip(*in_order(lows, items), strict=True) if items else ((), ())
+    low = np.asarray(counts, dtype=np.int64)
+    size = np.asarray([min(_STEP, m - start) for _, start in items], dtype=np.int64)
+    split = int(low.sum())
+    at_low, at_high = np.cumsum(low) - low, split + np.cumsum(size - low) - (size - low)
+    yield 0.05
+
+    def edges(i: int) -> None:
+        k, start = items[i]
         a, b = t[start : start + _STEP, k], t[start : start + _STEP, _NEXT[k]]
-        out = key[k * m + start : k * m + start + len(a)]
-        np.minimum(a, b, out=out)
-        out <<= 32
-        out |= np.maximum(a, b)
+        if low[i] in (0, size[i]):  # all on one side of the cut (most chunks): keys in place
+            at = at_low[i] if low[i] else at_high[i]
+            _edge_keys(a, b, key[at : at + size[i]])
+            return
+        part = _edge_keys(a, b, np.empty(size[i], dtype=np.int64))
+        below_cut = part < cut << 32
+        key[at_low[i] : at_low[i] + low[i]] = part[below_cut]
+        key[at_high[i] : at_high[i] + size[i] - low[i]] = part[~below_cut]
 
     for k in range(3):
-        _each(partial(edges, k), range(0, m, _STEP))
-        yield 0.1 * (k + 1)
-    key.sort()  # one numpy call (the longest stage of the adjacency)
-    yield 0.4
-    selfless = not any(np.any(t[:, k] == t[:, _NEXT[k]]) for k in range(3))
-    key = yield from scaled(_distinct_edges(key, selfless), 0.4, 0.5)
+        _each(edges, [i for i, item in enumerate(items) if item[0] == k])
+        yield 0.05 + 0.1 * (k + 1)
     below, above = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    halves = ((0, split, 0, cut), (split, len(key), cut, n))
+    kept = []
+    for done in in_order(partial(_sorted_half, key, below, above, not any(selves)), halves):
+        kept.append(done)
+        yield 0.35 + 0.09 * len(kept)
+    (k0, beyond), (k1, _) = kept
+    below[cut:] += beyond  # the first half's edges to vertices of the second, both halves done
+    for start in range(0, k1, _STEP):  # the second half's keys moved on after the first's
+        stop = min(start + _STEP, k1)
+        key[k0 + start : k0 + stop] = key[split + start : split + stop]  # never passes a read
+    key = key[: k0 + k1]
     starts = range(0, len(key), _STEP)
-    for start in starts:
-        part = key[start : start + _STEP]
-        for out, ends in ((above, part >> 32), (below, part & _LOW32)):
-            first = int(ends.min())  # counted over the chunk's range of vertices, not all n
-            ends -= first
-            counts = np.bincount(ends)
-            out[first : first + len(counts)] += counts
-        yield 0.5 + 0.05 * min(start + _STEP, len(key)) / max(len(key), 1)
+    yield 0.55
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(below + above, out=ptr[1:])
     nbr = np.empty(ptr[-1], dtype=np.int32)
@@ -662,6 +684,48 @@ def _edge_steps(t: np.ndarray, n: int) -> Steps:
     yield 0.9
     yield from scaled(_place(nbr, key, ptr[:-1] - (np.cumsum(below) - below)), 0.9, 1.0)
     return ptr, nbr
+
+
+def _edge_keys(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """out = min(a, b) << 32 | max(a, b): the edges' int64 sort keys."""
+    np.minimum(a, b, out=out)
+    out <<= 32
+    out |= np.maximum(a, b)
+    return out
+
+
+def _cut(t: np.ndarray, n: int) -> int:
+    """A vertex splitting the edges about in half by their low end: the median of the low
+    ends of one edge of every few triangles (any cut gives the same adjacency)."""
+    sample = t[:: max(1, len(t) // (1 << 16))]
+    return int(np.median(np.minimum(sample[:, 0], sample[:, 1]))) if len(sample) else n
+
+
+def _sorted_half(key, below, above, selfless: bool, half: tuple) -> tuple:
+    """Sort key[begin:end] (the edges whose lo lies in [first, last)), make it distinct at its
+    front (:func:`_distinct_edges`) and count its edges: above[lo] and below[hi] for the
+    vertices of [first, last), the half's own; returns (distinct keys, the counts of its hi at
+    or past ``last``, (n - last,), for the caller to add once every half is done)."""
+    begin, end, first, last = half
+    part = key[begin:end]
+    part.sort()
+    part = finish(_distinct_edges(part, selfless))
+    beyond = np.zeros(len(below) - last, dtype=np.int64)
+    for start in range(0, len(part), _STEP):
+        chunk = part[start : start + _STEP]
+        lo = chunk >> 32
+        lowest = int(lo[0])  # sorted: counted over the chunk's range of vertices, not all n
+        counts = np.bincount(lo - lowest)
+        above[lowest : lowest + len(counts)] += counts
+        hi = chunk & _LOW32
+        lowest = int(hi.min())
+        hi -= lowest
+        counts = np.bincount(hi)
+        own = counts[: max(last - lowest, 0)]
+        below[lowest : lowest + len(own)] += own
+        if len(own) < len(counts):
+            beyond[lowest + len(own) - last :][: len(counts) - len(own)] += counts[len(own) :]
+    return len(part), beyond
 
 
 def _distinct_edges(key: np.ndarray, selfless: bool) -> Steps:
