@@ -27,6 +27,7 @@ faces with flipped normals (pointing down) get none.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -227,7 +228,11 @@ def rasterise_max_steps(
     above: float = -np.inf,
 ) -> curvature.Steps:
     """:func:`rasterise_max` in steps: yields the share of the triangles done after each chunk
-    of _TRI_CHUNK; returns the raster."""
+    of _TRI_CHUNK; returns the raster.
+
+    The chunks run on the thread pool (curvature.in_order): the first thread to take one
+    writes into ``out``, each other into a raster of its own, and those are merged into
+    ``out`` by np.maximum once every chunk is done (a max: the same raster in any order)."""
     if out is None:
         out = np.full((grid.ny, grid.nx), -np.inf)
     p = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
@@ -235,31 +240,45 @@ def rasterise_max_steps(
     if tris.dtype != np.int32:  # int32 indices are used as they are (no 8-byte copy)
         tris = tris.astype(np.int64, copy=False)
     xyz = [np.ascontiguousarray(p[:, k]) for k in range(3)]  # gathered from, chunk by chunk
-    lines = []  # per axis and vertex: 2 x the grid line just below it, + 1 if one lies just above
-    for u, origin, step, n in (
-        (xyz[0], grid.x0, grid.hx, grid.nx),
-        (xyz[1], grid.y0, grid.hy, grid.ny),
-    ):
-        u = (u - origin) / step
-        below, over = (np.clip(np.floor(u + d), -2, n + 1).astype(np.int32) for d in (-1e-9, 1e-9))
-        over -= below  # 0 or 1
-        below *= 2
-        below += over
-        lines.append((below, n))
-        del u, over
-    for lo in range(0, len(tris), _TRI_CHUNK):
-        chunk = tris[lo : lo + _TRI_CHUNK]
-        a, b, c = chunk[:, 0], chunk[:, 1], chunk[:, 2]
-        holds = np.ones(len(chunk), dtype=bool)  # the triangle's box holds a node of the grid
+    axes = ((xyz[0], grid.x0, grid.hx, grid.nx), (xyz[1], grid.y0, grid.hy, grid.ny))
+    lines = list(curvature.in_order(_grid_lines, axes))
+    flat = out.reshape(-1)
+    rasters, own, take = [], threading.local(), threading.Lock()  # each thread's raster
+
+    def chunk(lo: int) -> None:
+        tri = tris[lo : lo + _TRI_CHUNK]
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        holds = np.ones(len(tri), dtype=bool)  # the triangle's box holds a node of the grid
         for code, n in lines:
             ca, cb, cc = code[a], code[b], code[c]
             first = np.minimum(np.minimum(ca, cb), cc) >> 1  # the lowest line below a corner
             last = np.maximum(np.maximum(ca, cb), cc)
             last = (last >> 1) + (last & 1)  # the highest line above one
             holds &= (last > first) & (last >= 0) & (first < n - 1)
-        _rasterise_chunk(xyz, chunk[holds], grid, out.reshape(-1), above)
+        if not hasattr(own, "flat"):
+            with take:  # out's raster for the first thread, a -inf one for each other
+                own.flat = np.full(flat.shape, -np.inf) if rasters else flat
+                rasters.append(own.flat)
+        _rasterise_chunk(xyz, tri[holds], grid, own.flat, above)
+
+    starts = range(0, len(tris), _TRI_CHUNK)
+    for lo, _ in zip(starts, curvature.in_order(chunk, starts), strict=True):
         yield min(lo + _TRI_CHUNK, len(tris)) / len(tris)
+    for raster in rasters[1:]:
+        np.maximum(flat, raster, out=flat)
     return out
+
+
+def _grid_lines(axis: tuple) -> tuple:
+    """(code, n) of one axis (coordinates, origin, step, n nodes): per vertex, 2 x the grid line
+    just below it, + 1 if one lies just above."""
+    u, origin, step, n = axis
+    u = (u - origin) / step
+    below, over = (np.clip(np.floor(u + d), -2, n + 1).astype(np.int32) for d in (-1e-9, 1e-9))
+    over -= below  # 0 or 1
+    below *= 2
+    below += over
+    return below, n
 
 
 def _rasterise_chunk(xyz, tris, grid, flat, above) -> None:
