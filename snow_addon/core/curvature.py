@@ -621,9 +621,10 @@ def _edge_steps(t: np.ndarray, n: int) -> Steps:
     buffer; its edges give each lo its higher neighbours; swapped to hi << 32 | lo and sorted
     again, they give each hi its lower ones, listed first. Other passes work in chunks.
 
-    The first sort runs as two halves on the thread pool: the keys are written split at a
-    vertex ``cut`` (lo below it first), so the sorted halves side by side are the sorted keys,
-    equal keys share a half, and each half counts the neighbours of its own vertices."""
+    Both sorts run as two halves on the thread pool, split at a vertex ``cut``: the keys are
+    written with lo below it first, so the sorted halves side by side are the sorted keys,
+    equal keys share a half, and each half counts the neighbours of its own vertices; before
+    the second sort the keys with hi below the cut (all in the first half) are moved first."""
     m = len(t)
     key = np.empty(3 * m, dtype=np.int64)
     items = [(k, start) for k in range(3) for start in range(0, m, _STEP)]
@@ -678,9 +679,10 @@ def _edge_steps(t: np.ndarray, n: int) -> Steps:
         part = key[start : start + _STEP]
         np.bitwise_or(part << 32, part >> 32, out=part)
 
+    inner = _hi_first(key[:k0], cut)  # the second sort in two halves too, split at the cut
     _each(swap, starts)
     yield 0.7
-    key.sort()
+    _each(np.ndarray.sort, (key[:inner], key[inner:]))
     yield 0.9
     yield from scaled(_place(nbr, key, ptr[:-1] - (np.cumsum(below) - below)), 0.9, 1.0)
     return ptr, nbr
@@ -726,6 +728,25 @@ def _sorted_half(key, below, above, selfless: bool, half: tuple) -> tuple:
         if len(own) < len(counts):
             beyond[lowest + len(own) - last :][: len(counts) - len(own)] += counts[len(own) :]
     return len(part), beyond
+
+
+def _hi_first(key: np.ndarray, cut: int) -> int:
+    """Reorder the keys lo << 32 | hi so those with hi below ``cut`` come first, the others
+    after them (each part in any order: both are sorted next); returns how many are below. In
+    chunks: those below are compacted in place (the writes never pass the reads), the others
+    (the edges across the cut: few on a mesh whose nearby vertices have nearby indices) copied
+    out and back after them."""
+    kept, rest = 0, []
+    for start in range(0, len(key), _STEP):
+        part = key[start : start + _STEP]
+        below = (part & _LOW32) < cut
+        rest.append(part[~below])
+        values = part[below]
+        key[kept : kept + len(values)] = values
+        kept += len(values)
+    if rest:
+        key[kept:] = np.concatenate(rest)
+    return kept
 
 
 def _distinct_edges(key: np.ndarray, selfless: bool) -> Steps:
