@@ -719,9 +719,12 @@ def cover_targets(context) -> tuple[list, list]:
     return inputs, skipped
 
 
-class SNOW_OT_add_cover(bpy.types.Operator):
+class SNOW_OT_add_cover(_Stepped, bpy.types.Operator):
     """Lay snow on the up-facing parts of the selected objects (new objects with the Snow
     material; the selected objects are not changed, an earlier cover of them is replaced)"""
+
+    # in the UI the work runs in stages (scene read, each cover, its attributes, the node
+    # group) with Escape between them, as Apply; the writes are the last stage
 
     bl_idname = "snow.add_cover"
     bl_label = "Add Snow Cover"
@@ -745,22 +748,22 @@ class SNOW_OT_add_cover(bpy.types.Operator):
         for key in properties.COVER_KEYS:
             if not self.properties.is_property_set(key, ghost=False):  # remembered: not set
                 setattr(self, key, getattr(settings, key))
-        return self.execute(context)
+        return _Stepped.invoke(self, context, event)
 
-    def execute(self, context):
+    def steps(self):
+        context = bpy.context
         scene = context.scene
         inputs, unusable = cover_targets(context)
         curvature = properties.surface_settings(scene.snow_illumination.surface).curvature
         try:
-            with edits_written(context), progress(context, len(inputs)) as step:
-                result = cover.add_covers(
+            with edits_written(context):
+                result = yield from cover.add_covers_steps(
                     scene,
                     context.evaluated_depsgraph_get(),
                     inputs,
                     properties.cover_settings(self),
                     curvature,
                     joined=self.joined,
-                    step=step,
                 )
         except (ValueError, TypeError) as exc:
             self.report({"ERROR"}, f"No snow cover added: {exc}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+import types
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import bmesh  # noqa: E402
+from stages import run_stages  # noqa: E402
 
 import snow_addon  # noqa: E402
 from snow_addon import operators, properties, ui  # noqa: E402
@@ -118,6 +120,47 @@ def test_from_edit_mode_the_edits_are_covered_and_the_mode_comes_back(addon):
     with pytest.raises(RuntimeError, match="resolution"):
         bpy.ops.snow.add_cover(resolution=1e-4)
     assert bpy.context.mode == "EDIT_MESH"
+
+
+def _fake_operator(**settings):
+    """What the modal operator hands its stage generator: the settings and a report sink."""
+    messages = []
+    fake = types.SimpleNamespace(report=lambda kind, text: messages.append(text))
+    for key in properties.COVER_KEYS:
+        setattr(fake, key, settings.get(key, getattr(bpy.context.scene.snow_cover, key)))
+    return fake, messages
+
+
+def test_the_cover_runs_in_stages_and_escape_between_them_changes_nothing(addon, monkeypatch):
+    """What Escape does in the UI (the modal operator closes its stage generator): from Edit
+    Mode, with a cold node group build among the stages, nothing is written and Edit Mode is
+    back; run to the end, the stages give the cover the operator gives."""
+    monkeypatch.setenv("SNOW_GROUP_CACHE", "off")  # the group's build is staged too
+    cube, plane = _cube_on_plane()
+    bpy.ops.object.mode_set(mode="EDIT")
+    fake, messages = _fake_operator(**FLAT)
+    steps = operators.SNOW_OT_add_cover.steps(fake)
+    shares = [next(steps)]
+    while shares[-1] <= cover._VALUES:  # the read, both covers, their attributes
+        shares.append(next(steps))
+    assert shares[-1] < cover._MATERIAL  # stopped within the node group's build
+    assert 0.0 < shares[0] < shares[1] < shares[2] < shares[-1] < 1.0 and len(shares) > 8
+    assert len(bpy.data.node_groups[shader.GROUP_NAME].nodes) > 10  # half built
+    assert bpy.context.mode == "OBJECT"  # the work runs in Object Mode
+    counts = (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.materials))
+    steps.close()
+    assert bpy.context.mode == "EDIT_MESH" and not messages
+    assert (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.materials)) == counts
+    assert not _covers() and shader.GROUP_NAME not in bpy.data.node_groups
+
+    shares, result = run_stages(operators.SNOW_OT_add_cover.steps(fake))
+    assert result == {"FINISHED"} and shares == sorted(shares) and len(shares) > 8
+    staged = {o.name: _arrays(o) for o in _covers()}
+    assert bpy.ops.snow.add_cover(**FLAT) == {"FINISHED"}  # replaces them: the same snow
+    assert staged.keys() == {o.name for o in _covers()} == {"Cube Snow Cover", "Plane Snow Cover"}
+    for obj in _covers():
+        for a, b in zip(_arrays(obj), staged[obj.name], strict=True):
+            np.testing.assert_array_equal(a, b)
 
 
 # -- cube on a plane ---------------------------------------------------------------------------

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..core import cover as core
 from ..core import surface, terrain
+from ..core.curvature import scaled
 from . import mesh, shader
 
 INPUTS_KEY = "snow_cover_inputs"  # on a cover: ID-property group {"0": object, ...} it covers
@@ -134,30 +135,9 @@ def _instance_geometry(ob, matrix, cache):
     return _place(*cache[key], matrix)
 
 
-def build_covers(
-    depsgraph, inputs, settings: core.CoverSettings, joined: bool = False, step=None
-) -> tuple[list, list]:
-    """Compute covers without touching Blender data: ([(inputs, Cover)], [(name, reason)]);
-    each Cover's ``spacing`` is the resolution it got (core.AUTO: chosen per input).
-
-    ``step(k)`` is called after each input. Raises ValueError for bad settings or a too fine
-    resolution; inputs that get no snow are returned as skipped.
-    """
-    core.validate(settings)
-    own, others = read_geometry(depsgraph, inputs, settings.sky_occlusion)
-    built, skipped = [], []
-    for k, obj in enumerate(inputs):
-        v, t = own[obj.original]
-        rest = [g for o, g in own.items() if o != obj.original] + others
-        try:
-            built.append(([obj], core.build_cover(v, t, settings, rest, name=f"'{obj.name}'")))
-        except core.NoSnow as exc:
-            skipped.append((obj.name, str(exc)))
-        if step is not None:
-            step(k + 1)
-    if joined and built:
-        built = [([o for objs, _ in built for o in objs], core.join([c for _, c in built]))]
-    return built, skipped
+#: add_covers_steps's shares done after reading the scene, building the covers and their
+#: snow attributes; the node group then goes in stages up to _MATERIAL, the writes come last
+_READ, _BUILT, _VALUES, _MATERIAL = 0.15, 0.6, 0.9, 0.98
 
 
 def add_covers(
@@ -167,15 +147,42 @@ def add_covers(
     settings: core.CoverSettings,
     curvature: surface.CurvatureSettings | None = None,
     joined: bool = False,
-    step=None,
 ) -> Result:
-    """Add the snow covers of ``inputs`` to ``scene`` (one per input, or one ``joined``).
+    """Add the snow covers of ``inputs`` to ``scene`` (see :func:`add_covers_steps`)."""
+    return surface.finish(add_covers_steps(scene, depsgraph, inputs, settings, curvature, joined))
 
-    Every earlier cover of any input is removed first (object and mesh). All the maths runs
-    before anything changes, so a ValueError leaves the file as it was; so does an input list
-    where nothing gets snow (the reasons come back in ``Result.skipped``).
+
+def add_covers_steps(
+    scene: bpy.types.Scene,
+    depsgraph,
+    inputs,
+    settings: core.CoverSettings,
+    curvature: surface.CurvatureSettings | None = None,
+    joined: bool = False,
+):
+    """Add the snow covers of ``inputs`` to ``scene`` (one per input, or one ``joined``), in
+    stages: yields the share done after reading the scene, after each input's cover, within
+    the covers' snow attributes and the node group's build; returns the Result.
+
+    Every earlier cover of any input is removed first (object and mesh). All the maths runs,
+    and the last share is yielded, before anything changes, so a ValueError or a generator
+    closed part way (Escape) leaves the file as it was; so does an input list where nothing
+    gets snow (the reasons come back in ``Result.skipped``). Raises ValueError for bad settings
+    or a too fine resolution.
     """
-    built, skipped = build_covers(depsgraph, inputs, settings, False, step)
+    core.validate(settings)
+    own, others = read_geometry(depsgraph, inputs, settings.sky_occlusion)
+    yield _READ
+    built, skipped = [], []
+    for k, obj in enumerate(inputs):
+        v, t = own[obj.original]
+        rest = [g for o, g in own.items() if o != obj.original] + others
+        try:
+            built.append(([obj], core.build_cover(v, t, settings, rest, name=f"'{obj.name}'")))
+        except core.NoSnow as exc:
+            skipped.append((obj.name, str(exc)))
+        yield _READ + (_BUILT - _READ) * (k + 1) / len(inputs)
+    del own, others
     result = Result(skipped=skipped)
     result.spacings = {objs[0].name: cov.spacing for objs, cov in built}
     if joined and built:
@@ -184,14 +191,18 @@ def add_covers(
         return result
     metres = mesh.metres_per_unit(scene)
     meshes = []
-    for objs, cov in built:
-        values = surface.snow_attributes(
+    share = (_VALUES - _BUILT) / len(built)
+    for k, (objs, cov) in enumerate(built):
+        steps = surface.snow_attribute_steps(
             cov.vertices * metres,
             cov.triangles,
             curvature or surface.CurvatureSettings(),
             settings.seed,
         )
+        values = yield from scaled(steps, _BUILT + k * share, _BUILT + (k + 1) * share)
         meshes.append((objs, cov, values))
+    yield from scaled(shader.ensure_group_steps(), _VALUES, _MATERIAL)
+    yield _MATERIAL  # the last stage: nothing is written before it
     material = shader.ensure_material()
     places = {}
     for old in covers_of(inputs):
