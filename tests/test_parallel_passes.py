@@ -1,7 +1,8 @@
 """Issue 20, fifth pass: the passes the thread pool took over give the one-thread results bit
 for bit: the facing vectors (drawn in the calling thread, turned on the pool), the adjacency's
-first sort (two halves split at a vertex, each counting its own vertices) and the sky raster
-(a raster per thread, merged by max). The pool runs threads here even on one CPU."""
+two sorts (two halves split at a vertex, each counting its own vertices), the sky raster (a
+raster per thread, merged by max) and its look-ups. The pool runs threads here even on one
+CPU."""
 
 from __future__ import annotations
 
@@ -78,6 +79,7 @@ def test_adjacency_in_two_halves_equals_a_reference(monkeypatch, threads, shuffl
 
 def test_sky_raster_per_thread_equals_one_raster(monkeypatch):
     monkeypatch.setattr(cover, "_TRI_CHUNK", 300)  # 24 chunks over the two threads
+    monkeypatch.setattr(cover, "_SKY_VERTICES", 500)  # the look-ups in 8 chunks
     v, t = terrain.height_field(60, 8.0, 0.3, 4, 0)
     roof = (np.array([[-1, -1, 2.0], [1, -1, 2.5], [1, 1, 2.0], [-1, 1, 1.5]]), [[0, 1, 2]])
     grid = cover.fit_grid(v[:, :2].min(0), v[:, :2].max(0), 8.0 / 90)

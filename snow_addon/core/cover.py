@@ -1003,8 +1003,9 @@ def sky_exposure_steps(
     vertices, triangles, occluders=(), cells: int = SKY_CELLS, slope: float = 45.0
 ) -> curvature.Steps:
     """:func:`sky_exposure` in steps: yields the share done after each chunk of triangles
-    rasterised (the mesh's, then each occluder's) and of vertices looked up; returns the
-    exposure. The shares count triangles and vertices alike."""
+    rasterised (the mesh's, then each occluder's) and of vertices looked up (on the thread
+    pool, each chunk its own rows); returns the exposure. The shares count triangles and
+    vertices alike."""
     index = np.int32 if np.size(vertices) < 3 * 2**31 else np.int64  # as mesh.object_shape
     v, t = curvature._check_mesh(vertices, triangles, index)
     if not len(v):
@@ -1026,7 +1027,8 @@ def sky_exposure_steps(
     tol = math.tan(math.radians(slope)) * math.hypot(grid.hx, grid.hy) + 1e-6 * scale
     flat = sky.reshape(-1)
     open_nodes = np.empty(len(v))
-    for start in range(0, len(v), _SKY_VERTICES):
+
+    def looked_up(start: int) -> None:  # a chunk of vertices: its own rows of open_nodes
         p = v[start : start + _SKY_VERTICES]
         i = np.clip(np.floor((p[:, 0] - grid.x0) / grid.hx).astype(np.int64), 0, grid.nx - 2)
         j = np.clip(np.floor((p[:, 1] - grid.y0) / grid.hy).astype(np.int64), 0, grid.ny - 2)
@@ -1036,7 +1038,10 @@ def sky_exposure_steps(
         for offset in (0, 1, grid.nx, grid.nx + 1):
             count += flat[node + offset] <= top
         open_nodes[start : start + len(p)] = count / 4.0
-        yield (done + start + len(p)) / total
+
+    starts = range(0, len(v), _SKY_VERTICES)
+    for start, _ in zip(starts, curvature.in_order(looked_up, starts), strict=True):
+        yield (done + min(start + _SKY_VERTICES, len(v))) / total
     return open_nodes
 
 
