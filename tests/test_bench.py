@@ -48,3 +48,20 @@ def test_quick_large_bench_reports_stages_and_memory():
         for key in ("cpu_seconds", "longest_stage_s", "longest_stage_at", "peak_at"):
             assert key in fields
         assert 0.0 <= fields["peak_at"] <= 1.0 and fields["bytes_per_vertex"] >= 0
+
+
+def test_cover_bench_row_reports_the_stages_and_the_cold_build():
+    """The 1M-face cover row at 100 x 100 (issue 20): the operator ran in stages, timed with
+    the node group appended, and the cold build is reported beside it."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "scripts.bench.cover_million_worker", json.dumps({"grid": 100})],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+    )
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
+    assert proc.returncode == 0 and lines, proc.stderr[-2000:]
+    row = json.loads(lines[-1][len("RESULT ") :])
+    assert row["faces"] == 100 * 100 and row["group_build_s"] > 0.0
+    assert row["operator"]["progress_updates"] > 5 and row["operator"]["longest_stage_s"] >= 0.0

@@ -16,7 +16,9 @@ import numpy as np
 from mathutils import Vector
 from mathutils.bvhtree import BVHTree
 
+from scripts.bench import large_worker
 from scripts.common import cold_group_build
+from snow_addon import operators
 from snow_addon.blender import cover, mesh
 from snow_addon.core import cover as core
 from snow_addon.core import surface, terrain
@@ -75,9 +77,9 @@ if __name__ == "__main__":
     for o in bpy.context.view_layer.objects:
         o.select_set(o == obj)
     bpy.context.view_layer.objects.active = obj
-    t = time.perf_counter()
-    bpy.ops.snow.add_cover()
-    out["operator_s"] = round(time.perf_counter() - t, 3)
+    operators.progress = large_worker.Recorder  # its stages: the longest, the memory
+    large_worker.phase("operator", bpy.ops.snow.add_cover, out)
+    out["operator_s"] = out["operator"]["seconds"]
     print("RESULT " + json.dumps(out))
     sys.stdout.flush()
     os._exit(0)
