@@ -38,6 +38,7 @@ from collections.abc import Generator
 from typing import NamedTuple
 
 import bpy
+import numpy as np
 
 from ..core import glitter, lod, params, physical, snowfield
 from ..core.curvature import finish
@@ -1342,11 +1343,13 @@ def _prism_index(b: NodeBuilder, p, r_incidence, is90, wedges, angle_vl):
 
 
 def _fill_ramp(ramp, stops) -> None:
-    """Set a ColorRamp's elements to ``stops`` rows (position, r, g, b), linear interpolation."""
+    """Set a ColorRamp's elements to ``stops`` rows (position ascending, r, g, b), linear
+    interpolation; in two foreach_set writes (each element's own set updates the tree)."""
     elements = ramp.color_ramp.elements
     ramp.color_ramp.interpolation = "LINEAR"
     while len(elements) < len(stops):
         elements.new(1.0)
-    for element, (position, r, g, bl) in zip(elements, stops, strict=True):
-        element.position = float(position)
-        element.color = (float(r), float(g), float(bl), 1.0)
+    stops = np.asarray(stops, dtype=np.float64)
+    elements.foreach_set("position", stops[:, 0].astype(np.float32))
+    rgba = np.column_stack((stops[:, 1:4], np.ones(len(stops))))
+    elements.foreach_set("color", rgba.astype(np.float32).ravel())

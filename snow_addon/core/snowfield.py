@@ -236,7 +236,13 @@ def rr_per_rms(window: float = roughness.RR_WINDOW) -> float:
     n, m = 2048, 257
     dx = window / (m - 1)
     k = 2.0 * np.pi * np.fft.fftfreq(n, dx)
-    profile = texture_power(np.hypot(*np.meshgrid(k, k))).sum(axis=0)
+    # the profile spectrum sums the isotropic 2-D power over ky: over |ky| (0 and the Nyquist
+    # once, the others twice, as fftfreq holds them), on the |kx| of each kx
+    half = np.abs(k[: n // 2 + 1])
+    twice = np.full(half.size, 2.0)
+    twice[[0, -1]] = 1.0
+    folded = twice @ texture_power(np.hypot(*np.meshgrid(half, half)))
+    profile = folded[np.minimum(np.arange(n), n - np.arange(n))]
     profile[0] = 0.0
     profile /= profile.sum()
     lags = np.arange(m) * dx
