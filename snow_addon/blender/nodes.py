@@ -43,10 +43,17 @@ class NodeBuilder:
             socket.default_value = value
 
     def math(self, op, a, b=0.0, c=0.0, clamp=False):
-        # each property set updates the whole tree (~0.7 ms at 400 nodes): defaults left alone
+        # each property set updates the whole tree (~0.7 ms at 400 nodes): use_clamp only where
+        # wanted, the constants in one foreach_set
         n = self.node("ShaderNodeMath", operation=op, **({"use_clamp": True} if clamp else {}))
-        for socket, value in zip(n.inputs, (a, b, c), strict=False):
-            self.feed(socket, value)
+        defaults = [0.0] * len(n.inputs)  # its three float inputs, constants in one write
+        n.inputs.foreach_get("default_value", defaults)
+        for i, value in enumerate((a, b, c)):
+            if isinstance(value, bpy.types.NodeSocket):
+                self.tree.links.new(value, n.inputs[i])
+            else:
+                defaults[i] = float(value)
+        n.inputs.foreach_set("default_value", defaults)
         return n.outputs[0]
 
     def vmath(self, op, a, b=(0.0, 0.0, 0.0), c=None, scale=None):
