@@ -220,7 +220,11 @@ class _Stepped:
 # -- operators ------------------------------------------------------------------------------
 
 
-class SNOW_OT_add_surface(bpy.types.Operator, AddObjectHelper):
+#: Add Snow Surface's share done once the surface is computed (the node group follows)
+_SURFACE_COMPUTED = 0.9
+
+
+class SNOW_OT_add_surface(_Stepped, bpy.types.Operator, AddObjectHelper):
     """Add a snow surface: a seeded, smoothed height field with curvature and crystal
     attributes and the Snow material"""
 
@@ -240,30 +244,29 @@ class SNOW_OT_add_surface(bpy.types.Operator, AddObjectHelper):
         for key in properties.SURFACE_KEYS:  # start from the panel's settings for new surfaces
             if not self.properties.is_property_set(key):
                 setattr(self, key, getattr(context.scene.snow_illumination.surface, key))
-        return self.execute(context)
+        return _Stepped.invoke(self, context, event)
 
-    def execute(self, context):
+    def steps(self):
+        """The surface, then the node group, in stages (a large surface takes seconds: in the
+        UI Escape cancels between them); the mesh, material and object are written last."""
+        context = bpy.context
         properties.clamp_resolution(self)  # a tileable type's fewest vertices, as the sidebar
         settings = properties.surface_settings(self)
-        with progress(context, 2) as step:
-            try:
-                me = snow_scene.build_surface_mesh(settings)
-            except ValueError as exc:
-                self.report({"ERROR"}, f"Snow surface not added: {exc}")
-                return {"CANCELLED"}
-            step(1)
-            try:
-                material = snow_material()
-            except (TypeError, ValueError) as exc:
-                bpy.data.meshes.remove(me)
-                self.report({"ERROR"}, f"Snow surface not added: {exc}")
-                return {"CANCELLED"}
-            me.materials.append(material)
-            obj = object_data_add(context, me, operator=self)
-            obj.snow_illumination.is_snow = obj.snow_illumination.is_snow_surface = True
-            properties.copy_surface(self, obj.snow_illumination.surface)
-            bind_scene_drivers(context.scene)
-            step(2)
+        try:
+            built = yield from snow_curvature.scaled(
+                snow_scene.surface_steps(settings), 0.0, _SURFACE_COMPUTED
+            )
+            yield from snow_curvature.scaled(shader.ensure_group_steps(), _SURFACE_COMPUTED, 1.0)
+            material = snow_material()
+        except (TypeError, ValueError) as exc:
+            self.report({"ERROR"}, f"Snow surface not added: {exc}")
+            return {"CANCELLED"}
+        me = snow_scene.write_surface_mesh(built)
+        me.materials.append(material)
+        obj = object_data_add(context, me, operator=self)
+        obj.snow_illumination.is_snow = obj.snow_illumination.is_snow_surface = True
+        properties.copy_surface(self, obj.snow_illumination.surface)
+        bind_scene_drivers(context.scene)
         self.report({"INFO"}, f"Added '{obj.name}': {len(me.vertices)} vertices")
         return {"FINISHED"}
 
@@ -503,7 +506,7 @@ class SNOW_OT_recompute(_Stepped, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class SNOW_OT_rebuild_surface(bpy.types.Operator):
+class SNOW_OT_rebuild_surface(_Stepped, bpy.types.Operator):
     """Rebuild the active snow surface from its surface settings (surfaces too large to follow
     each change live wait for this)"""
 
@@ -519,11 +522,12 @@ class SNOW_OT_rebuild_surface(bpy.types.Operator):
             return False
         return _object_mode(cls, context)
 
-    def execute(self, context):
-        obj = context.active_object
+    def steps(self):
+        """The surface in stages (Escape between them in the UI), the mesh refilled last."""
+        obj = bpy.context.active_object
         try:
-            with progress(context, 1):
-                notes = properties.rebuild_surface(obj)  # its tracks pressed in again
+            # its tracks pressed in again
+            notes = yield from properties.rebuild_surface_steps(obj)
         except ValueError as exc:
             self.report({"ERROR"}, f"'{obj.name}' not rebuilt: {exc}")
             return {"CANCELLED"}

@@ -455,8 +455,14 @@ def rebuild_surface(obj, settings=None) -> list[str]:
     """Rebuild the snow surface ``obj`` from ``settings`` (default: its own) with its tracks
     pressed in again (blender.scene.rebuild_surface); the records of deleted curves are
     dropped. Returns the notes on tracks left out. ValueError: nothing changed."""
+    return surface.finish(rebuild_surface_steps(obj, settings))
+
+
+def rebuild_surface_steps(obj, settings=None):
+    """:func:`rebuild_surface` in stages (blender.scene.rebuild_surface_steps): yields the
+    share done, writes after the last yield, returns the notes."""
     settings = surface_settings(obj.snow_illumination.surface) if settings is None else settings
-    notes = snow_scene.rebuild_surface(obj, settings, tuple(pressed_tracks(obj)))
+    notes = yield from snow_scene.rebuild_surface_steps(obj, settings, tuple(pressed_tracks(obj)))
     forget_deleted_tracks(obj)
     return notes
 

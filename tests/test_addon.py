@@ -5,11 +5,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import struct
+import types
 
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
+
+from stages import run_stages  # noqa: E402
 
 import snow_addon  # noqa: E402
 from snow_addon import operators, presets, properties, ui  # noqa: E402
@@ -132,8 +135,8 @@ def test_operators_have_undo_and_polls_explain(addon):
 
 def test_add_surface_builds_the_thesis_field_once(addon, monkeypatch):
     calls = []
-    build = snow_scene.build_surface_mesh
-    monkeypatch.setattr(snow_scene, "build_surface_mesh", lambda *a: calls.append(a) or build(*a))
+    build = snow_scene.surface_arrays
+    monkeypatch.setattr(snow_scene, "surface_arrays", lambda *a: calls.append(a) or build(*a))
     obj = _surface(resolution=12, seed=3, location=(1.0, 2.0, 0.0))
     assert len(calls) == 1  # copying the settings onto the object did not rebuild again
     assert obj.snow_illumination.is_snow and obj.snow_illumination.is_snow_surface
@@ -158,6 +161,51 @@ def test_add_surface_failure_changes_nothing(addon, monkeypatch):
     with pytest.raises(RuntimeError, match="Snow surface not added: resolution must be"):
         bpy.ops.snow.add_surface()
     assert (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.materials)) == counts
+
+
+def _stage_fake(**settings):
+    """What a modal surface operator hands its stage generator: its settings, a report sink."""
+    messages = []
+    fake = types.SimpleNamespace(report=lambda kind, text: messages.append(text))
+    for key in properties.SURFACE_KEYS:
+        value = getattr(bpy.context.scene.snow_illumination.surface, key)
+        setattr(fake, key, settings.get(key, value))
+    return fake, messages
+
+
+def test_add_and_rebuild_surface_run_in_stages_and_escape_changes_nothing(addon, monkeypatch):
+    """What Escape does in the UI (the modal operator closes its stage generator): Add Snow
+    Surface closed within a cold node group build, Rebuild Surface within the curvature,
+    leave the file as it was; run to the end, a rebuild gives the surface of its settings."""
+    monkeypatch.setenv("SNOW_GROUP_CACHE", "off")  # the group's build is staged too
+    fake, messages = _stage_fake(resolution=48, seed=4)
+    steps = operators.SNOW_OT_add_surface.steps(fake)
+    shares = [next(steps)]
+    while shares[-1] <= operators._SURFACE_COMPUTED:  # the heights, the snow attributes
+        shares.append(next(steps))
+    assert shares == sorted(shares) and len(shares) > 5 and shares[-1] < 1.0
+    assert shader.GROUP_NAME in bpy.data.node_groups  # half built
+    steps.close()
+    assert not bpy.data.objects and not bpy.data.meshes and not bpy.data.materials
+    assert not bpy.data.node_groups and not messages
+
+    obj = _surface(resolution=32, seed=1)
+    before = mesh.read_vertices(obj.data).copy()
+    with properties.updates_suspended():
+        obj.snow_illumination.surface.seed = 9
+    fake, messages = _stage_fake()
+    steps = operators.SNOW_OT_rebuild_surface.steps(fake)
+    shares = [next(steps) for _ in range(3)]  # the heights, then the curvature's first
+    assert 0.0 < shares[0] < shares[-1] < 1.0
+    steps.close()
+    np.testing.assert_array_equal(mesh.read_vertices(obj.data), before)
+    shares, result = run_stages(operators.SNOW_OT_rebuild_surface.steps(fake))
+    assert result == {"FINISHED"} and shares == sorted(shares)
+    truth, _, _ = snow_scene.surface_arrays(
+        properties.surface_settings(obj.snow_illumination.surface)
+    )
+    np.testing.assert_allclose(mesh.read_vertices(obj.data), truth, atol=1e-6)
+    assert not np.allclose(truth, before, atol=1e-3)  # the new seed's surface
 
 
 def test_add_surface_is_disabled_in_edit_mode(addon):

@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from ..core import names, snowfield, surface, terrain
+from ..core import curvature, names, snowfield, surface, terrain
 from . import compat, drivers, mesh, shader, tracks
 
 SURFACE_NAME = "Snow Surface"
@@ -100,31 +100,68 @@ def build_surface_mesh(settings: SurfaceSettings, me: bpy.types.Mesh | None = No
 
     Everything is computed before any Blender data is touched: a ValueError changes nothing.
     """
+    return write_surface_mesh(surface.finish(surface_steps(settings, shape)), me)
+
+
+#: surface_steps's share done once the heights are made (the snow attributes follow)
+_HEIGHTS = 0.3
+
+
+def surface_steps(settings: SurfaceSettings, shape=None):
+    """The snow surface's arrays in stages, nothing written: yields the share done after the
+    heights and within the snow attributes; returns the SurfaceArrays for write_surface_mesh.
+    ``shape``: as in build_surface_mesh. Raises ValueError for bad settings."""
     vertices, triangles, uv = surface_arrays(settings)
     if shape is not None:
         vertices = shape(vertices, triangles)
-    values = surface.snow_attributes(vertices, triangles, settings.curvature, settings.seed)
+    yield _HEIGHTS
+    steps = surface.snow_attribute_steps(vertices, triangles, settings.curvature, settings.seed)
+    values = yield from curvature.scaled(steps, _HEIGHTS, 1.0)
     typed = field_settings(settings)
     band = None if typed is None else snowfield.shader_band(typed)
+    return SurfaceArrays(vertices, triangles, uv, values, band)
+
+
+@dataclass
+class SurfaceArrays:
+    """A snow surface computed and not yet written: (n, 3) vertices, (m, 3) triangles, (n, 2)
+    UVs, the snow attribute values and the shader's relief band (None: the Thesis field)."""
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    uv: np.ndarray
+    values: dict
+    band: snowfield.ReliefBand | None
+
+
+def write_surface_mesh(built: SurfaceArrays, me: bpy.types.Mesh | None = None) -> bpy.types.Mesh:
+    """Write computed SurfaceArrays into a new mesh (or refill ``me``: datablock and materials
+    kept); returns the mesh."""
     if me is None:
-        me = mesh.new_mesh(SURFACE_NAME, vertices, triangles, uv)
+        me = mesh.new_mesh(SURFACE_NAME, built.vertices, built.triangles, built.uv)
     else:
-        mesh.fill_mesh(me, vertices, triangles, uv)
-    mesh.write_attributes(me, values)
-    if band is None:  # the Thesis field hands no band over: the material's relief
+        mesh.fill_mesh(me, built.vertices, built.triangles, built.uv)
+    mesh.write_attributes(me, built.values)
+    if built.band is None:  # the Thesis field hands no band over: the material's relief
         me.pop(names.RELIEF_BAND_KEY, None)
     else:  # the shader's micro relief carries the texture the mesh cannot (blender.shader)
-        me[names.RELIEF_BAND_KEY] = (band.wavelength_max, band.rms)
+        me[names.RELIEF_BAND_KEY] = (built.band.wavelength_max, built.band.rms)
     return me
 
 
 def rebuild_surface(
     obj: bpy.types.Object, settings: SurfaceSettings, pressed: tuple = ()
 ) -> list[str]:
+    """Regenerate a snow surface's mesh in place from ``settings`` (see rebuild_surface_steps)."""
+    return surface.finish(rebuild_surface_steps(obj, settings, pressed))
+
+
+def rebuild_surface_steps(obj: bpy.types.Object, settings: SurfaceSettings, pressed: tuple = ()):
     """Regenerate a snow surface's mesh in place from ``settings`` (datablock and materials
     kept), with the tracks ``pressed`` into it (blender.tracks.Pressed, in order) pressed in
-    again along their curves. Returns notes on tracks left out (curves deleted since). Raises
-    ValueError for bad settings or in Edit Mode, changing nothing."""
+    again along their curves, in stages (surface_steps; the mesh is written after the last).
+    Returns notes on tracks left out (curves deleted since). Raises ValueError for bad
+    settings or in Edit Mode, changing nothing."""
     _require_object_mode(obj)
     notes: list[str] = []
 
@@ -133,7 +170,8 @@ def rebuild_surface(
         notes.extend(left_out)
         return vertices
 
-    build_surface_mesh(settings, obj.data, shape if pressed else None)
+    built = yield from surface_steps(settings, shape if pressed else None)
+    write_surface_mesh(built, obj.data)
     return notes
 
 
