@@ -90,3 +90,20 @@ def test_each_revision_and_blender_has_its_own_file(cache):
     here = group_cache.path(shader.SHADER_REV)
     assert group_cache.path(shader.SHADER_REV + 1) != here
     assert "_".join(str(v) for v in bpy.app.version) in here.name
+
+
+def test_a_new_file_replaces_this_blenders_stale_ones_and_keeps_other_blenders(cache):
+    here = group_cache.path(shader.SHADER_REV)
+    superseded = [  # an add-on update or an older revision, written by this Blender build
+        here.with_name(here.name.replace(f"r{shader.SHADER_REV}_", f"r{shader.SHADER_REV - 1}_")),
+        here.with_name(here.name[: -len("0123456789abcdef.blend")] + "0123456789abcdef.blend"),
+    ]
+    other_blender = cache / "group_b9_9_9_cafe_r1_0123456789abcdef.blend"
+    unrelated = cache / "notes.txt"
+    for file in (*superseded, other_blender, unrelated):
+        file.write_bytes(b"old")
+    assert len(set(superseded)) == 2 and here not in superseded
+    shader.ensure_group()
+    assert sorted(p.name for p in cache.iterdir()) == sorted(
+        [here.name, other_blender.name, unrelated.name]
+    )

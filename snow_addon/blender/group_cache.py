@@ -55,9 +55,14 @@ def path(rev: int) -> Path | None:
     base = folder()
     if base is None:
         return None
+    return base / f"{_blender_prefix()}r{rev}_{_sources()}.blend"
+
+
+def _blender_prefix() -> str:
+    """The start of the cache files' names written by this Blender build."""
     build = bpy.app.build_hash.decode(errors="replace") if bpy.app.build_hash else "none"
     version = "_".join(str(v) for v in bpy.app.version)
-    return base / f"group_r{rev}_b{version}_{build}_{_sources()}.blend"
+    return f"group_b{version}_{build}_"
 
 
 def load(name: str, rev: int) -> bpy.types.ShaderNodeTree | None:
@@ -103,6 +108,16 @@ def store(group: bpy.types.ShaderNodeTree, rev: int) -> None:
                 os.remove(scratch)
     except (OSError, RuntimeError):
         return  # a read-only or full disk: the next Apply builds again
+    _prune(file)
+
+
+def _prune(kept: Path) -> None:
+    """Remove the files this Blender build wrote for other revisions or add-on sources (an
+    update superseded them), so the folder holds one file per Blender build; files of other
+    Blender builds sharing the folder are theirs and stay."""
+    for stale in kept.parent.glob(f"{_blender_prefix()}r*.blend"):
+        if stale != kept:
+            _forget(stale)
 
 
 def _drop_library(file: Path) -> None:
