@@ -334,10 +334,10 @@ def _table_height_steps(mesh: Prepared, n, table, degree, iterations: int) -> St
     ``table`` (see :func:`_smoothing_table`): per chunk of vertices, d gathers and sums of
     whole rows instead of a segmented sum; the padding gathers a zero."""
     size = mesh.n
-    p = [np.zeros(size + 1) for _ in range(3)]  # x, y, z; entry n is 0
+    p = [_zeros(size + 1) for _ in range(3)]  # x, y, z; entry n is 0
     for x, v in zip(p, mesh.vt, strict=True):
         x[:size] = v
-    q = [np.zeros_like(x) for x in p]
+    q = [_zeros(size + 1) for _ in p]
     isolated = np.flatnonzero(degree == 0)
     divisor = np.maximum(degree, 1).astype(np.float64)
     step = max(1, _ENTRY_CHUNK // len(table))
@@ -445,7 +445,7 @@ def _corner_sums(mesh: Prepared, terms, rows: int) -> Steps:
     c) for the triangle chunk ``tt`` (3, c); yields the share done, returns (rows, n). The
     chunks' terms and bins run on the thread pool; their sums are added in chunk order (the
     same sums as one thread)."""
-    out = np.zeros((rows, mesh.n))
+    out = _zeros((rows, mesh.n))
     m = len(mesh.t)
 
     def binned(start: int):
@@ -478,6 +478,15 @@ def _bins(tt: np.ndarray, weights: np.ndarray) -> tuple:
         where, idx = np.unique(tt.ravel(), return_inverse=True)  # numpy 2: inverse keeps shape
         span = len(where)
     return where, [np.bincount(idx, w.ravel(), minlength=span) for w in weights]
+
+
+def _zeros(shape, dtype=np.float64) -> np.ndarray:
+    """np.zeros through np.empty and a fill: numpy asks for 2 MB pages for an empty array of
+    4 MB or more (madvise), not for np.zeros (calloc), whose 4 KB pages each fault on their
+    first write (Apply's 4M-vertex run: 280k faults -> 143k for the Meyer sums alone)."""
+    out = np.empty(shape, dtype)
+    out.fill(0)
+    return out
 
 
 def _unit(a: np.ndarray) -> np.ndarray:
@@ -565,7 +574,7 @@ def _normals(face: np.ndarray, length: np.ndarray) -> np.ndarray:
     """Unit vertex normals (n, 3) from the summed face normals (3, n) and their summed lengths
     (n,); zero where there is no face or the faces' normals cancel (a face and its flipped
     copy): there the direction would be rounding noise."""
-    out = np.zeros((face.shape[1], 3))
+    out = _zeros((face.shape[1], 3))
 
     def rows(at: slice) -> None:
         norm = np.sqrt(_dot(face[:, at], face[:, at]))
@@ -656,7 +665,7 @@ def _edge_steps(t: np.ndarray, n: int) -> Steps:
     for k in range(3):
         _each(edges, [i for i, item in enumerate(items) if item[0] == k])
         yield 0.05 + 0.1 * (k + 1)
-    below, above = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    below, above = _zeros(n, np.int64), _zeros(n, np.int64)
     halves = ((0, split, 0, cut), (split, len(key), cut, n))
     kept = []
     for done in in_order(partial(_sorted_half, key, below, above, not any(selves)), halves):
@@ -670,7 +679,7 @@ def _edge_steps(t: np.ndarray, n: int) -> Steps:
     key = key[: k0 + k1]
     starts = range(0, len(key), _STEP)
     yield 0.55
-    ptr = np.zeros(n + 1, dtype=np.int64)
+    ptr = _zeros(n + 1, np.int64)
     np.cumsum(below + above, out=ptr[1:])
     nbr = np.empty(ptr[-1], dtype=np.int32)
     yield from scaled(_place(nbr, key, ptr[:-1] + below - (np.cumsum(above) - above)), 0.55, 0.65)
@@ -1011,8 +1020,8 @@ def _quadric_steps(mesh: Prepared, neighbours: int) -> Steps:
     """(kH of the rescaled mesh, unit normals): quadric fits, Meyer where not determined."""
     normal = yield from scaled(_normal_steps(mesh), 0.0, 0.1)
     ptr, nbr = yield from scaled(mesh.adjacency_steps(), 0.1, 0.2)
-    kH = np.zeros(mesh.n)
-    ok = np.zeros(mesh.n, dtype=bool)
+    kH = _zeros(mesh.n)
+    ok = _zeros(mesh.n, bool)
     table = _neighbour_table(ptr, nbr)
     closed = not any(np.any(mesh.t[:, k] == mesh.t[:, _NEXT[k]]) for k in range(3))
 
