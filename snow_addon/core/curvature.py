@@ -43,6 +43,7 @@ _VERTEX_CHUNK = 1 << 16  # vertices per chunk of a per-vertex pass (small tempor
 _STEP = 1 << 19  # work items (neighbour entries, ring candidates) between two yields
 _STEP_KEYS = 1 << 22  # edge keys between two yields of the adjacency's cheap passes
 _TRIANGLE_STEP = 1 << 17  # triangles between two yields (each costs ~100 array operations)
+_SUMS_BUFFER = 0.05  # the share of a corner-sum pass that its zeroed buffer takes
 _RING_STEP = 1 << 14  # vertices between two yields of the quadric (a few dozen candidates each)
 _TABLE_DEGREE = 8  # up to this vertex degree the quadric's rings come from a padded table
 _WORKERS = 2  # threads of the chunked passes (numpy releases the GIL in its array loops)
@@ -446,6 +447,7 @@ def _corner_sums(mesh: Prepared, terms, rows: int) -> Steps:
     chunks' terms and bins run on the thread pool; their sums are added in chunk order (the
     same sums as one thread)."""
     out = _zeros((rows, mesh.n))
+    yield _SUMS_BUFFER  # its first touch is a stage of its own (0.1-0.6 s on 4M vertices)
     m = len(mesh.t)
 
     def binned(start: int):
@@ -462,7 +464,7 @@ def _corner_sums(mesh: Prepared, terms, rows: int) -> Steps:
         since += min(_TRIANGLE_CHUNK, m - start)
         if since >= _TRIANGLE_STEP:
             since = 0
-            yield min(start + _TRIANGLE_CHUNK, m) / m
+            yield _SUMS_BUFFER + (1.0 - _SUMS_BUFFER) * min(start + _TRIANGLE_CHUNK, m) / m
     yield 1.0
     return out
 

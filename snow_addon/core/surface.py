@@ -34,6 +34,7 @@ DEFAULT_CURVATURE = CurvatureSettings()
 #: Share of the work done after the curvature and after the relative height (the rest is the
 #: crystals), measured on a 4M-vertex grid.
 _STAGES = {"meyer": (0.35, 0.96), "quadric": (0.7, 0.98)}
+_PREPARED = 0.01  # the share done once the mesh is checked and rescaled
 
 
 def snow_attributes(
@@ -73,9 +74,10 @@ def snow_attribute_steps(
     after_curvature, after_height = _STAGES.get(settings.method, _STAGES["meyer"])
     mesh = curvature.prepare(vertices, triangles)
     del vertices, triangles  # not kept: the caller may free them while this runs
+    yield _PREPARED
     kh, normals = yield from curvature.scaled(
         curvature.curvature_steps(mesh, settings.method, settings.neighbours),
-        0.0,
+        _PREPARED,
         after_curvature,
     )
     height = yield from curvature.scaled(
