@@ -425,3 +425,32 @@ def test_a_tileable_type_below_its_minimum_resolution_takes_the_minimum(addon, c
     scene_settings = bpy.context.scene.snow_illumination.surface  # for new surfaces: the same
     scene_settings.resolution = 2
     assert scene_settings.resolution == smallest
+
+
+def complex_filter(white, amplitude):
+    """The full complex transforms: the reference for snowfield._filtered."""
+    return np.fft.ifft2(np.fft.fft2(white) * amplitude).real
+
+
+@pytest.mark.parametrize("shape", [(7, 7), (8, 8), (63, 64), (64, 63)])
+def test_the_half_spectrum_filter_equals_the_full_complex_transforms(shape):
+    rng = np.random.default_rng(shape)
+    white = rng.standard_normal(shape)
+    ky, kx = np.meshgrid(np.fft.fftfreq(shape[0]), np.fft.fftfreq(shape[1]), indexing="ij")
+    for amplitude in (
+        np.abs(3.0 * ky + kx) + (ky + 2.0 * kx) ** 2,  # even in k but at an even grid's Nyquist
+        rng.uniform(0.0, 2.0, shape),  # neither
+    ):
+        new, ref = snowfield._filtered(white, amplitude), complex_filter(white, amplitude)
+        np.testing.assert_allclose(new, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("kind", snowfield.TILEABLE)
+def test_every_types_spectra_are_even_so_the_half_spectrum_is_exact(kind, monkeypatch):
+    settings = snowfield.FieldSettings(kind=kind, resolution=65, size=4.0, wind_direction=WIND)
+    fast = snowfield.components(settings)
+    monkeypatch.setattr(snowfield, "_filtered", complex_filter)
+    slow = snowfield.components(settings)
+    assert fast.keys() == slow.keys()
+    for name, field in slow.items():
+        np.testing.assert_allclose(fast[name], field, rtol=0, atol=1e-12 * np.abs(field).max())

@@ -156,8 +156,20 @@ def _synthesise(power: np.ndarray, rms: float, rng: np.random.Generator) -> np.n
     mean = power.mean()
     if mean <= 0 or rms == 0:
         return np.zeros(power.shape)
-    amplitude = np.sqrt(power / mean) * rms
-    return np.fft.ifft2(np.fft.fft2(rng.standard_normal(power.shape)) * amplitude).real
+    return _filtered(rng.standard_normal(power.shape), np.sqrt(power / mean) * rms)
+
+
+def _filtered(white: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
+    """Re ifft2(fft2(white) * amplitude) for real ``white`` and ``amplitude``, through the half
+    spectrum of the real transforms (half the work). The spectrum of a real field is Hermitian,
+    so the real part is the filter by the even part (a[k] + a[-k]) / 2 of the amplitude: equal
+    to ``amplitude`` where it is a function of |k| (on an even grid its Nyquist row and column
+    are not: their -k is the same index)."""
+    rows, cols = white.shape
+    half = np.arange(cols // 2 + 1)
+    mirror = amplitude[np.ix_(-np.arange(rows) % rows, -half % cols)]
+    even = 0.5 * (amplitude[:, half] + mirror)
+    return np.fft.irfft2(np.fft.rfft2(white) * even, s=white.shape)
 
 
 def _regime(k: np.ndarray, outer: float, hurst: float) -> np.ndarray:
@@ -413,8 +425,7 @@ def components(settings: FieldSettings) -> dict[str, np.ndarray]:
     density = texture_density(k, s.texture_rr, s.age if s.kind == "fresh" else 0.0)
     amplitude = np.sqrt(density * mesh_weight(k, dx)) * n / s.size  # mode variance S dk^2
     amplitude[0, 0] = 0.0
-    white = np.fft.fft2(rng[0].standard_normal((n, n)))
-    out = {"texture": np.fft.ifft2(white * amplitude).real}
+    out = {"texture": _filtered(rng[0].standard_normal((n, n)), amplitude)}
     if s.kind == "melt":
         out.update(_melt(s, n, rng[1]))
     else:
