@@ -135,8 +135,8 @@ def test_operators_have_undo_and_polls_explain(addon):
 
 def test_add_surface_builds_the_thesis_field_once(addon, monkeypatch):
     calls = []
-    build = snow_scene.surface_arrays
-    monkeypatch.setattr(snow_scene, "surface_arrays", lambda *a: calls.append(a) or build(*a))
+    build = snow_scene.surface_array_steps
+    monkeypatch.setattr(snow_scene, "surface_array_steps", lambda *a: calls.append(a) or build(*a))
     obj = _surface(resolution=12, seed=3, location=(1.0, 2.0, 0.0))
     assert len(calls) == 1  # copying the settings onto the object did not rebuild again
     assert obj.snow_illumination.is_snow and obj.snow_illumination.is_snow_surface
@@ -156,7 +156,7 @@ def test_add_surface_failure_changes_nothing(addon, monkeypatch):
     def fail(settings):
         raise ValueError("resolution must be at least 2")
 
-    monkeypatch.setattr(snow_scene, "surface_arrays", fail)
+    monkeypatch.setattr(snow_scene, "surface_array_steps", fail)
     counts = (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.materials))
     with pytest.raises(RuntimeError, match="Snow surface not added: resolution must be"):
         bpy.ops.snow.add_surface()

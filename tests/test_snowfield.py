@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy import stats as scipy_stats
+from stages import run_stages
 
 from snow_addon.core import roughness, snowfield, terrain
 
@@ -454,3 +455,14 @@ def test_every_types_spectra_are_even_so_the_half_spectrum_is_exact(kind, monkey
     assert fast.keys() == slow.keys()
     for name, field in slow.items():
         np.testing.assert_allclose(fast[name], field, rtol=0, atol=1e-12 * np.abs(field).max())
+
+
+@pytest.mark.parametrize("kind", snowfield.TYPES)
+def test_the_height_field_in_stages_is_the_height_field(kind):
+    settings = snowfield.FieldSettings(kind=kind, resolution=33, size=2.0, wind_direction=WIND)
+    shares, (v, t) = run_stages(snowfield.height_field_steps(settings))
+    whole_v, whole_t = snowfield.height_field(settings)
+    np.testing.assert_array_equal(v, whole_v)
+    np.testing.assert_array_equal(t, whole_t)
+    assert shares == sorted(shares) and all(0.0 < s < 1.0 for s in shares)
+    assert (len(shares) == 0) == (kind == "thesis")  # the texture, the forms, the vertices

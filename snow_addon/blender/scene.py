@@ -77,9 +77,18 @@ def field_settings(settings: SurfaceSettings) -> snowfield.FieldSettings | None:
 
 def surface_arrays(settings: SurfaceSettings):
     """(vertices, triangles, uv) of the snow surface."""
+    return curvature.finish(surface_array_steps(settings))
+
+
+def surface_array_steps(settings: SurfaceSettings):
+    """:func:`surface_arrays` in stages: yields the share done (a typed field's components,
+    then its vertices); returns (vertices, triangles, uv)."""
     typed = field_settings(settings)
     if typed is not None:
-        vertices, triangles = snowfield.height_field(typed)
+        vertices, triangles = yield from curvature.scaled(
+            snowfield.height_field_steps(typed), 0.0, 0.9
+        )
+        yield 0.9
         return vertices, triangles, terrain.planar_uv(vertices)
     vertices, triangles = terrain.height_field(
         settings.resolution,
@@ -111,7 +120,9 @@ def surface_steps(settings: SurfaceSettings, shape=None):
     """The snow surface's arrays in stages, nothing written: yields the share done after the
     heights and within the snow attributes; returns the SurfaceArrays for write_surface_mesh.
     ``shape``: as in build_surface_mesh. Raises ValueError for bad settings."""
-    vertices, triangles, uv = surface_arrays(settings)
+    vertices, triangles, uv = yield from curvature.scaled(
+        surface_array_steps(settings), 0.0, _HEIGHTS
+    )
     if shape is not None:
         vertices = shape(vertices, triangles)
     yield _HEIGHTS

@@ -24,11 +24,12 @@ say so: those are our choices, made by rendering.
 from __future__ import annotations
 
 import functools
+from collections.abc import Generator
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import roughness, terrain
+from . import curvature, roughness, terrain
 
 TYPES = ("thesis", "fresh", "wind_packed", "sastrugi", "melt")
 #: the types synthesised on a periodic grid (all but Thesis): they tile (sample_heights)
@@ -353,15 +354,21 @@ def _band(k: np.ndarray, k0: float, width: float) -> np.ndarray:
     return np.exp(-(((np.abs(k) - k0) / (width * k0)) ** 2))
 
 
-def _fresh(s: FieldSettings, kp, kq, rng) -> dict[str, np.ndarray]:
+#: a surface type's forms in stages: yields the share done, returns the components by name
+Forms = Generator[float, None, dict[str, np.ndarray]]
+
+
+def _fresh(s: FieldSettings, kp, kq, rng) -> Forms:
     """Fresh powder without wind: only the texture, on a smooth swell of the ground (isotropic,
     wavelength ``feature_size``); the swell's height is our choice."""
     k = np.hypot(kp, kq)
     swell = np.exp(-((k * s.feature_size / (2.0 * np.pi)) ** 2))
-    return {"ground": _synthesise(swell, s.relief / (2.0 * np.sqrt(2.0)), rng)}
+    ground = _synthesise(swell, s.relief / (2.0 * np.sqrt(2.0)), rng)
+    yield 1.0
+    return {"ground": ground}
 
 
-def _wind_packed(s: FieldSettings, kp, kq, rng) -> dict[str, np.ndarray]:
+def _wind_packed(s: FieldSettings, kp, kq, rng) -> Forms:
     """Ripples across the wind (wavelength ``feature_size``; snow ripples of about 23 cm with
     steeper lee faces, Cornish 1914; about 10 mm high, Gray and Male 2004) on drifts ten times
     longer, also across the wind (profiles are rougher along the wind where dunes are, Fassnacht
@@ -370,11 +377,13 @@ def _wind_packed(s: FieldSettings, kp, kq, rng) -> dict[str, np.ndarray]:
     ripples = _band(kp, kr, 0.25) * np.exp(-((kq / (0.35 * kr)) ** 2))
     drifts = _band(kp, kd, 0.5) * np.exp(-((kq / (0.5 * kd)) ** 2))
     forms = _synthesise(ripples, 0.010 / (2.0 * np.sqrt(2.0)), rng)
+    yield 0.3
     forms = forms + _synthesise(drifts, s.relief / (2.0 * np.sqrt(2.0)), rng)
+    yield 0.6
     return {"forms": _lean(forms, s.wind_direction, 0.7)}
 
 
-def _sastrugi(s: FieldSettings, kp, kq, rng) -> dict[str, np.ndarray]:
+def _sastrugi(s: FieldSettings, kp, kq, rng) -> Forms:
     """Sastrugi: sharp ridges along the wind (AMS Glossary), ``feature_size`` apart across it and
     about four times as long, ``relief`` high (usually several cm, up to 1 m: Gray and Male 2004),
     with the steep eroded edge facing the wind (Kochanski, Anderson and Tucker 2019, The
@@ -382,13 +391,14 @@ def _sastrugi(s: FieldSettings, kp, kq, rng) -> dict[str, np.ndarray]:
     troughs its rounded extremes; the aspect ratio 4 is our choice."""
     ks = 2.0 * np.pi / s.feature_size
     g = _synthesise(_band(kq, ks, 0.5) * np.exp(-((kp * 4.0 / ks) ** 2)), 1.0, rng)
+    yield 0.5
     ridged = np.clip(1.0 - np.abs(g) / 1.5, 0.0, None) ** 2
     spread = np.percentile(ridged, 98) - np.percentile(ridged, 2)
     forms = s.relief * ridged / (spread or 1.0)
     return {"forms": _lean(forms, s.wind_direction, -0.7)}
 
 
-def _melt(s: FieldSettings, n: int, rng) -> dict[str, np.ndarray]:
+def _melt(s: FieldSettings, n: int, rng) -> Forms:
     """Sun cups: a honeycomb of smooth concave hollows parted by sharp narrow ridges,
     quasi-periodic at 20-80 cm and 2-50 cm deep (Post and LaChapelle 1971; Herzfeld et al. 2003,
     Hydrol. Process. 17, 619; Rhodes, Armstrong and Warren 1987, J. Glaciol. 33, 135): the
@@ -409,12 +419,23 @@ def _melt(s: FieldSettings, n: int, rng) -> dict[str, np.ndarray]:
             dy = c[..., 0] + (iy - iy % cells) - cy
             dx = c[..., 1] + (ix - ix % cells) - cx
             best = np.minimum(best, dy * dy + dx * dx)
+        yield (oy + 2) / 3.0
     depth = np.percentile(best, 98) - best.min()
     return {"forms": s.relief * (best - best.min()) / (depth or 1.0)}
 
 
 def components(settings: FieldSettings) -> dict[str, np.ndarray]:
     """The periodic (n - 1) x (n - 1) components of a non-Thesis field by name (metres)."""
+    return curvature.finish(components_steps(settings))
+
+
+#: components_steps's shares done once the texture's spectrum and the texture are made
+_SPECTRUM_DONE, _TEXTURE_DONE = 0.2, 0.4
+
+
+def components_steps(settings: FieldSettings):
+    """:func:`components` in stages: yields the share done after the texture's spectrum, the
+    texture and within the type's forms (each synthesis, the lean); returns them."""
     s = resolved(settings)
     if s.kind == "thesis":
         raise ValueError("the Thesis surface is one box-filtered field, without components")
@@ -425,12 +446,15 @@ def components(settings: FieldSettings) -> dict[str, np.ndarray]:
     density = texture_density(k, s.texture_rr, s.age if s.kind == "fresh" else 0.0)
     amplitude = np.sqrt(density * mesh_weight(k, dx)) * n / s.size  # mode variance S dk^2
     amplitude[0, 0] = 0.0
+    yield _SPECTRUM_DONE
     out = {"texture": _filtered(rng[0].standard_normal((n, n)), amplitude)}
+    yield _TEXTURE_DONE
     if s.kind == "melt":
-        out.update(_melt(s, n, rng[1]))
+        forms = _melt(s, n, rng[1])
     else:
         maker = {"fresh": _fresh, "wind_packed": _wind_packed, "sastrugi": _sastrugi}[s.kind]
-        out.update(maker(s, kp, kq, rng[1]))
+        forms = maker(s, kp, kq, rng[1])
+    out.update((yield from curvature.scaled(forms, _TEXTURE_DONE, 1.0)))
     return out
 
 
@@ -443,20 +467,31 @@ def height_grid(settings: FieldSettings, **thesis_options) -> np.ndarray:
     if s.kind == "thesis":
         v, _ = terrain.height_field(r, s.size, seed=s.seed, **thesis_options)
         return v[:, 2].reshape(r, r)
-    h = sum(components(s).values())
-    return np.pad(h, ((0, 1), (0, 1)), mode="wrap")
+    return _tiled(components(s))
+
+
+def _tiled(parts: dict[str, np.ndarray]) -> np.ndarray:
+    """The sum of the periodic components, the first row and column repeated as the last."""
+    return np.pad(sum(parts.values()), ((0, 1), (0, 1)), mode="wrap")
 
 
 def height_field(settings: FieldSettings, **thesis_options) -> tuple[np.ndarray, np.ndarray]:
     """(vertices, triangles) of a surface type, in ``terrain.height_field``'s layout; the Thesis
     type returns exactly what ``terrain.height_field`` returns."""
+    return curvature.finish(height_field_steps(settings, **thesis_options))
+
+
+def height_field_steps(settings: FieldSettings, **thesis_options):
+    """:func:`height_field` in stages (a 2048^2 field takes seconds): yields the share done
+    after each component; returns (vertices, triangles)."""
     s = resolved(settings)
     if s.kind == "thesis":
         return terrain.height_field(int(s.resolution), s.size, seed=s.seed, **thesis_options)
     r = int(s.resolution)
+    z = _tiled((yield from curvature.scaled(components_steps(s), 0.0, 0.8)))
+    yield 0.8
     axis = np.linspace(-s.size / 2.0, s.size / 2.0, r)
     xx, yy = np.meshgrid(axis, axis)
-    z = height_grid(s)
     return np.column_stack((xx.ravel(), yy.ravel(), z.ravel())), terrain.grid_triangles(r)
 
 
