@@ -166,7 +166,8 @@ def _compute(groups: list, settings_of, skipped: list, notes: list, upto: float 
 
 class _Stepped:
     """An operator whose work is a stage generator ``steps()`` (yields the share done, returns
-    the result set, writes nothing before its last stage).
+    the result set, writes nothing before its last stage but new datablocks it removes when
+    closed early).
 
     ``execute`` runs it to the end, the progress on the cursor. In the UI ``invoke`` runs one
     stage per timer tick instead, so Escape cancels between stages (a stage is one core pass,
@@ -220,8 +221,9 @@ class _Stepped:
 # -- operators ------------------------------------------------------------------------------
 
 
-#: Add Snow Surface's share done once the surface is computed (the node group follows)
-_SURFACE_COMPUTED = 0.9
+#: Add Snow Surface's shares done once the surface is computed and its mesh written (the node
+#: group follows)
+_SURFACE_COMPUTED, _SURFACE_WRITTEN = 0.7, 0.95
 
 
 class SNOW_OT_add_surface(_Stepped, bpy.types.Operator, AddObjectHelper):
@@ -247,8 +249,9 @@ class SNOW_OT_add_surface(_Stepped, bpy.types.Operator, AddObjectHelper):
         return _Stepped.invoke(self, context, event)
 
     def steps(self):
-        """The surface, then the node group, in stages (a large surface takes seconds: in the
-        UI Escape cancels between them); the mesh, material and object are written last."""
+        """The surface, its mesh, then the node group, in stages (a large surface takes
+        seconds: in the UI Escape cancels between them). The mesh is a new datablock, removed
+        when the run stops early; the material and the object are added last."""
         context = bpy.context
         properties.clamp_resolution(self)  # a tileable type's fewest vertices, as the sidebar
         settings = properties.surface_settings(self)
@@ -256,12 +259,23 @@ class SNOW_OT_add_surface(_Stepped, bpy.types.Operator, AddObjectHelper):
             built = yield from snow_curvature.scaled(
                 snow_scene.surface_steps(settings), 0.0, _SURFACE_COMPUTED
             )
-            yield from snow_curvature.scaled(shader.ensure_group_steps(), _SURFACE_COMPUTED, 1.0)
-            material = snow_material()
-        except (TypeError, ValueError) as exc:
+        except ValueError as exc:
             self.report({"ERROR"}, f"Snow surface not added: {exc}")
             return {"CANCELLED"}
-        me = snow_scene.write_surface_mesh(built)
+        me = bpy.data.meshes.new(snow_scene.SURFACE_NAME)
+        try:
+            yield from snow_curvature.scaled(
+                snow_scene.write_surface_mesh_steps(built, me), _SURFACE_COMPUTED, _SURFACE_WRITTEN
+            )
+            yield from snow_curvature.scaled(shader.ensure_group_steps(), _SURFACE_WRITTEN, 1.0)
+            material = snow_material()
+        except (TypeError, ValueError) as exc:
+            bpy.data.meshes.remove(me)
+            self.report({"ERROR"}, f"Snow surface not added: {exc}")
+            return {"CANCELLED"}
+        except BaseException:  # Escape (the generator closed) or an error: no mesh left over
+            bpy.data.meshes.remove(me)
+            raise
         me.materials.append(material)
         obj = object_data_add(context, me, operator=self)
         obj.snow_illumination.is_snow = obj.snow_illumination.is_snow_surface = True

@@ -179,15 +179,19 @@ def test_add_and_rebuild_surface_run_in_stages_and_escape_changes_nothing(addon,
     leave the file as it was; run to the end, a rebuild gives the surface of its settings."""
     monkeypatch.setenv("SNOW_GROUP_CACHE", "off")  # the group's build is staged too
     fake, messages = _stage_fake(resolution=48, seed=4)
-    steps = operators.SNOW_OT_add_surface.steps(fake)
-    shares = [next(steps)]
-    while shares[-1] <= operators._SURFACE_COMPUTED:  # the heights, the snow attributes
-        shares.append(next(steps))
-    assert shares == sorted(shares) and len(shares) > 5 and shares[-1] < 1.0
-    assert shader.GROUP_NAME in bpy.data.node_groups  # half built
-    steps.close()
-    assert not bpy.data.objects and not bpy.data.meshes and not bpy.data.materials
-    assert not bpy.data.node_groups and not messages
+    for stop, built in ((operators._SURFACE_COMPUTED, "mesh"), (operators._SURFACE_WRITTEN, "")):
+        steps = operators.SNOW_OT_add_surface.steps(fake)
+        shares = [next(steps)]
+        while shares[-1] <= stop:  # the heights, the snow attributes (, the mesh's writes)
+            shares.append(next(steps))
+        assert shares == sorted(shares) and len(shares) > 5 and shares[-1] < 1.0
+        if built == "mesh":  # closed within the mesh's writes: a new datablock, incomplete
+            assert len(bpy.data.meshes) == 1 and not bpy.data.node_groups
+        else:
+            assert shader.GROUP_NAME in bpy.data.node_groups  # half built
+        steps.close()
+        assert not bpy.data.objects and not bpy.data.meshes and not bpy.data.materials
+        assert not bpy.data.node_groups and not messages
 
     obj = _surface(resolution=32, seed=1)
     before = mesh.read_vertices(obj.data).copy()

@@ -328,3 +328,21 @@ def test_padded_rows_are_as_wide_as_the_longest_row():
     assert got.tolist() == [[10, 11, 20], [8, 8, 8], [12, 9, 9]]
     none = (np.zeros(0, int), np.zeros(0, int), np.zeros(3, int))
     assert curvature._padded([none], np.array([7, 8, 9])).shape == (3, 0)
+
+
+# -- grid edges ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("side", [1, 2, 3, 7, 16])
+def test_grid_edges_are_the_distinct_edges_of_the_grid_triangles_and_each_corners_own(side):
+    """Against np.unique of the triangles' sorted corner pairs (corner k to corner k + 1)."""
+    triangles = terrain.grid_triangles(side)
+    corner_pairs = np.sort(np.stack([triangles, np.roll(triangles, -1, axis=1)], -1), -1)
+    corner_pairs = corner_pairs.reshape(-1, 2)
+    edges, corner_edge = terrain.grid_edges(side)
+    assert edges.dtype == corner_edge.dtype == np.int32
+    distinct = np.unique(corner_pairs, axis=0)
+    assert len(edges) == len(distinct)  # no edge twice
+    np.testing.assert_array_equal(np.unique(np.sort(edges, axis=1), axis=0), distinct)
+    assert corner_edge.shape == (triangles.size,)
+    np.testing.assert_array_equal(np.sort(edges[corner_edge], axis=1), corner_pairs)

@@ -87,3 +87,33 @@ def test_doubtful_quads_and_ngons_are_left_to_blender(blank):
     assert np.array_equal(mesh.read_triangles(me), _loop_triangles(me))
     me = _mesh(ngons, [[0, 1, 2], [8, 9, 10, 11, 12]])  # 8 corners, 2 faces: no quads either
     assert not _fast(me) and np.array_equal(mesh.read_triangles(me), _loop_triangles(me))
+
+
+def test_a_grid_written_with_its_own_edges_is_the_mesh_blender_builds(blank):
+    """mesh.fill_mesh with core.terrain.grid_edges against Blender's edge search
+    (update(calc_edges=True)): the same edges, each corner's edge from it to the next corner,
+    and nothing for Mesh.validate to mend."""
+    from snow_addon.core import terrain
+
+    side = 9
+    vertices, triangles = terrain.height_field(side, 2.0, 0.2, 1, 3)
+    given, searched = bpy.data.meshes.new("given"), bpy.data.meshes.new("searched")
+    mesh.fill_mesh(given, vertices, triangles, edges=terrain.grid_edges(side))
+    mesh.fill_mesh(searched, vertices, triangles)
+
+    def edge_set(me):
+        pairs = np.empty(2 * len(me.edges), dtype=np.int32)
+        me.attributes[".edge_verts"].data.foreach_get("value", pairs)
+        return np.unique(np.sort(pairs.reshape(-1, 2), axis=1), axis=0)
+
+    np.testing.assert_array_equal(edge_set(given), edge_set(searched))
+    corner_vert = np.empty(len(given.loops), dtype=np.int32)
+    corner_edge = np.empty(len(given.loops), dtype=np.int32)
+    given.attributes[".corner_vert"].data.foreach_get("value", corner_vert)
+    given.attributes[".corner_edge"].data.foreach_get("value", corner_edge)
+    pairs = np.empty(2 * len(given.edges), dtype=np.int32)
+    given.attributes[".edge_verts"].data.foreach_get("value", pairs)
+    corners = corner_vert.reshape(-1, 3)
+    want = np.sort(np.stack([corners, np.roll(corners, -1, axis=1)], -1).reshape(-1, 2), 1)
+    np.testing.assert_array_equal(np.sort(pairs.reshape(-1, 2)[corner_edge], axis=1), want)
+    assert not given.validate(verbose=True)  # nothing to mend

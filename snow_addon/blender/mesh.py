@@ -29,8 +29,17 @@ def new_mesh(name: str, vertices: np.ndarray, triangles: np.ndarray, uv=None) ->
     return me
 
 
-def fill_mesh(me: bpy.types.Mesh, vertices, triangles, uv=None) -> None:
-    """Replace ``me``'s geometry with the given triangles (keeps materials and the datablock)."""
+def fill_mesh(me: bpy.types.Mesh, vertices, triangles, uv=None, edges=None) -> None:
+    """Replace ``me``'s geometry with the given triangles (keeps materials and the datablock).
+    ``edges``: (edge vertex pairs, each corner's edge) where the caller knows them (a grid:
+    core.terrain.grid_edges); None: Blender finds them."""
+    surface.finish(fill_mesh_steps(me, vertices, triangles, uv, edges))
+
+
+def fill_mesh_steps(me: bpy.types.Mesh, vertices, triangles, uv=None, edges=None):
+    """:func:`fill_mesh` in steps (seconds on millions of triangles): yields the share done
+    after the positions, the corners, the faces and the UVs; the edges come last. The mesh is
+    incomplete until the end: a caller that stops early removes it."""
     vertices = np.ascontiguousarray(vertices, dtype=np.float32)
     triangles = np.ascontiguousarray(triangles, dtype=np.int32)
     me.clear_geometry()
@@ -38,20 +47,32 @@ def fill_mesh(me: bpy.types.Mesh, vertices, triangles, uv=None) -> None:
     me.vertices.add(len(vertices))
     if len(vertices):
         me.attributes["position"].data.foreach_set("vector", vertices.ravel())
+    yield 0.1
     me.loops.add(triangles.size)
     if triangles.size:
         me.attributes[".corner_vert"].data.foreach_set("value", triangles.ravel())
+    yield 0.2
     me.polygons.add(len(triangles))
     me.polygons.foreach_set("loop_start", np.arange(0, triangles.size, 3, dtype=np.int32))
     sharp = me.attributes.get("sharp_face")  # none: every face smooth-shaded
     if sharp is not None:
         me.attributes.remove(sharp)
+    yield 0.35
     if uv is not None:
         if me.uv_layers.get(UV_NAME) is None:
             me.uv_layers.new(name=UV_NAME)
         corner_uv = np.asarray(uv, dtype=np.float32)[triangles.ravel()]
         me.attributes[UV_NAME].data.foreach_set("vector", corner_uv.ravel())
-    me.update(calc_edges=True)
+        yield 0.5
+    if edges is None:
+        me.update(calc_edges=True)
+        return
+    pairs, corner_edge = edges
+    me.edges.add(len(pairs))
+    if len(pairs):
+        me.attributes[".edge_verts"].data.foreach_set("value", np.ravel(pairs))
+        me.attributes[".corner_edge"].data.foreach_set("value", corner_edge)
+    me.update()
 
 
 def read_vertices(me: bpy.types.Mesh) -> np.ndarray:

@@ -130,34 +130,46 @@ def surface_steps(settings: SurfaceSettings, shape=None):
     values = yield from curvature.scaled(steps, _HEIGHTS, 1.0)
     typed = field_settings(settings)
     band = None if typed is None else snowfield.shader_band(typed)
-    return SurfaceArrays(vertices, triangles, uv, values, band)
+    side = int(settings.resolution)  # both surface makers lay out terrain.grid_triangles
+    grid = side if len(vertices) == side * side else 0
+    return SurfaceArrays(vertices, triangles, uv, values, band, grid)
 
 
 @dataclass
 class SurfaceArrays:
     """A snow surface computed and not yet written: (n, 3) vertices, (m, 3) triangles, (n, 2)
-    UVs, the snow attribute values and the shader's relief band (None: the Thesis field)."""
+    UVs, the snow attribute values, the shader's relief band (None: the Thesis field) and the
+    vertices per side of the grid whose terrain.grid_triangles the triangles are."""
 
     vertices: np.ndarray
     triangles: np.ndarray
     uv: np.ndarray
     values: dict
     band: snowfield.ReliefBand | None
+    grid: int
 
 
 def write_surface_mesh(built: SurfaceArrays, me: bpy.types.Mesh | None = None) -> bpy.types.Mesh:
     """Write computed SurfaceArrays into a new mesh (or refill ``me``: datablock and materials
     kept); returns the mesh."""
-    if me is None:
-        me = mesh.new_mesh(SURFACE_NAME, built.vertices, built.triangles, built.uv)
-    else:
-        mesh.fill_mesh(me, built.vertices, built.triangles, built.uv)
+    me = bpy.data.meshes.new(SURFACE_NAME) if me is None else me
+    surface.finish(write_surface_mesh_steps(built, me))
+    return me
+
+
+def write_surface_mesh_steps(built: SurfaceArrays, me: bpy.types.Mesh):
+    """:func:`write_surface_mesh` into ``me`` in steps (mesh.fill_mesh_steps); ``me`` is
+    incomplete until the end: a caller that stops early removes it."""
+    edges = terrain.grid_edges(built.grid) if built.grid else None
+    yield from curvature.scaled(
+        mesh.fill_mesh_steps(me, built.vertices, built.triangles, built.uv, edges), 0.0, 0.9
+    )
+    yield 0.9
     mesh.write_attributes(me, built.values)
     if built.band is None:  # the Thesis field hands no band over: the material's relief
         me.pop(names.RELIEF_BAND_KEY, None)
     else:  # the shader's micro relief carries the texture the mesh cannot (blender.shader)
         me[names.RELIEF_BAND_KEY] = (built.band.wavelength_max, built.band.rms)
-    return me
 
 
 def rebuild_surface(

@@ -68,6 +68,39 @@ def grid_triangles(resolution: int) -> np.ndarray:
     return tris
 
 
+def grid_edges(resolution: int) -> tuple[np.ndarray, np.ndarray]:
+    """The edges of :func:`grid_triangles` as Blender stores them: (E, 2) int32 vertex pairs
+    (the rows' edges, the columns', the quads' diagonals) and, per face corner in triangle
+    order, the int32 index of the edge from that corner to the next. Built directly from the
+    grid's layout, so a surface's mesh needs no edge search (``Mesh.update(calc_edges=True)``:
+    2-3 s on a 2048^2 grid)."""
+    r = resolution
+    q = max(r - 1, 0)  # quads per side
+    across, down = r * q, q * r  # the rows' edges (v, v + 1), the columns' (v, v + r)
+    edges = np.empty((across + down + q * q, 2), dtype=np.int32)
+    rows = np.arange(r, dtype=np.int32)[:, None] * r
+    cols = np.arange(q, dtype=np.int32)[None, :]
+    edges[:across, 0] = (rows + cols).ravel()
+    edges[:across, 1] = edges[:across, 0] + 1
+    edges[across : across + down, 0] = np.arange(q * r, dtype=np.int32)
+    edges[across : across + down, 1] = edges[across : across + down, 0] + r
+    v00 = (rows[:q] + cols).ravel()  # each quad's first vertex
+    edges[across + down :, 0] = v00
+    edges[across + down :, 1] = v00 + r + 1
+    quad = np.arange(q * q, dtype=np.int32)  # quad i * q + j: also its lower row edge
+    col_edge = quad + np.repeat(np.arange(across, across + q, dtype=np.int32), q)  # left
+    corner_edge = np.empty((q * q, 2, 3), dtype=np.int32)
+    # triangle v00 v01 v11: the lower row edge, the right column edge, the diagonal
+    corner_edge[:, 0, 0] = quad
+    corner_edge[:, 0, 1] = col_edge + 1
+    np.add(quad, across + down, out=corner_edge[:, 0, 2])
+    # triangle v00 v11 v10: the diagonal, the upper row edge, the left column edge
+    corner_edge[:, 1, 0] = corner_edge[:, 0, 2]
+    corner_edge[:, 1, 1] = quad + q
+    corner_edge[:, 1, 2] = col_edge
+    return edges, corner_edge.ravel()
+
+
 def drift_noise(
     axis: np.ndarray, scale: float, octaves: int, rng: np.random.Generator
 ) -> np.ndarray:
