@@ -12,6 +12,7 @@ written, means a normal build. ``SNOW_GROUP_CACHE`` names another folder, or ``o
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import tempfile
@@ -131,7 +132,6 @@ def _drop_library(file: Path) -> None:
 
 
 def _forget(file: Path) -> None:
-    try:
+    """Remove a cache file; one already gone or not removable is left (a cache, not data)."""
+    with contextlib.suppress(OSError):
         file.unlink()
-    except OSError:
-        pass

@@ -77,7 +77,7 @@ def field_settings(settings: SurfaceSettings) -> snowfield.FieldSettings | None:
 
 def surface_arrays(settings: SurfaceSettings):
     """(vertices, triangles, uv) of the snow surface."""
-    return curvature.finish(surface_array_steps(settings))
+    return surface.finish(surface_array_steps(settings))
 
 
 def surface_array_steps(settings: SurfaceSettings):
