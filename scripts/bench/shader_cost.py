@@ -1,0 +1,142 @@
+"""What each part of the Snow material costs Cycles, exactly: the instructions its path tracing
+executes (valgrind's callgrind, PathTraceWorkCPU::render_samples_full_pipeline and all it
+calls), for a plain Principled BSDF, the whole Snow material and the Snow material with one
+part taken out (scripts/bench/shader_cost_worker), in the two scenes of scripts/bench/shader.
+
+Render times on a shared machine move by 10 % and more between runs (scripts/bench/shader
+alternates its renders for that reason); an instruction count is exact and repeatable, so a
+part's cost is the difference of two counts. Reported per scene:
+
+- ``instructions_M``: millions of instructions per variant;
+- ``per_sample_ratio``: snow / Principled, the shading cost per sample without the fixed
+  per-render work (scene sync, the world's importance map) that dilutes the timed ratio;
+- ``parts_M``: what each part costs (snow minus snow without it) and ``above_principled_M``;
+- ``node_calls_per_sample``: Math and Vector Math nodes Cycles ran per sample (all rays), the
+  count that sets the shader's cost (each node ~100 instructions, whatever it computes).
+
+Needs valgrind; without it the bench says so and measures nothing. One thread per render,
+renders run side by side on the machine's cores; 320x180 at 1 sample (--quick: the default
+scene at 64x36, snow and Principled only).
+
+    python -m scripts.bench.shader_cost [--quick]      # JSON on stdout
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+
+from scripts.common import ROOT
+
+TIMEOUT_S = 1800
+COLLECT = "*render_samples_full_pipeline*"
+BASELINES = ("principled", "snow")
+NODE_FUNCTIONS = {"math": "ccl::svm_math(", "vector_math": "ccl::svm_vector_math("}
+_NAMED = re.compile(r"^c?fn=\((\d+)\)(?: (.*))?$")
+
+
+def parse_callgrind(text: str) -> tuple[int, dict[str, int]]:
+    """(total instructions, calls per callee name) of a callgrind output file's ``text``.
+
+    Names may be compressed: the first mention of a function is "(id) name", later ones "(id)".
+    Call counts are the ``calls=N`` lines, each after the ``cfn=`` line naming its callee."""
+    names: dict[str, str] = {}
+    calls: dict[str, int] = {}
+    total = None
+    callee = None
+    for line in text.splitlines():
+        named = _NAMED.match(line)
+        if named:
+            key, name = named.groups()
+            if name:
+                names[key] = name
+            callee = key if line.startswith("cfn=") else None
+        elif line.startswith("calls=") and callee is not None:
+            calls[callee] = calls.get(callee, 0) + int(line.split("=", 1)[1].split()[0])
+            callee = None
+        elif line.startswith(("totals:", "summary:")):
+            total = int(line.split(":", 1)[1].split()[0])
+    if total is None:
+        raise ValueError("not a callgrind output: no totals line")
+    return total, {names.get(k, k): n for k, n in calls.items()}
+
+
+def _count(scene: str, variant: str, size, samples: int) -> dict:
+    """One worker render under callgrind: instructions and node calls."""
+    args = {"scene": scene, "variant": variant, "size": list(size), "samples": samples}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "callgrind.out")
+        cmd = [
+            "valgrind",
+            "--tool=callgrind",
+            f"--callgrind-out-file={out}",
+            f"--toggle-collect={COLLECT}",
+            sys.executable,
+            "-m",
+            "scripts.bench.shader_cost_worker",
+            json.dumps(args),
+        ]
+        env = {**os.environ, "PYTHONPATH": ROOT, "SNOW_GROUP_CACHE": "off"}
+        try:
+            proc = subprocess.run(
+                cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=TIMEOUT_S
+            )
+        except subprocess.TimeoutExpired:
+            return {"error": f"timed out after {TIMEOUT_S} s"}
+        if proc.returncode != 0 or not os.path.exists(out):
+            return {"error": f"rc {proc.returncode}: {proc.stderr[-800:]}"}
+        with open(out, encoding="utf-8", errors="replace") as f:
+            total, calls = parse_callgrind(f.read())
+    row = {"instructions": total}
+    for key, prefix in NODE_FUNCTIONS.items():
+        row[f"{key}_calls"] = sum(n for name, n in calls.items() if name.startswith(prefix))
+    return row
+
+
+def summarise(rows: dict[str, dict], samples: int, parts: dict[str, str]) -> dict:
+    """A scene's report from its variants' rows (see the module docstring); ``samples``: the
+    render's pixels times samples per pixel; ``parts``: the part each surgery variant prices."""
+    if any("error" in r for r in rows.values()):
+        return {"errors": {v: r["error"] for v, r in rows.items() if "error" in r}}
+    ir = {v: r["instructions"] for v, r in rows.items()}
+    return {
+        "instructions_M": {v: round(n / 1e6, 1) for v, n in ir.items()},
+        "per_sample_ratio": round(ir["snow"] / ir["principled"], 3),
+        "above_principled_M": round((ir["snow"] - ir["principled"]) / 1e6, 1),
+        "parts_M": {
+            parts[v]: round((ir["snow"] - n) / 1e6, 1) for v, n in ir.items() if v not in BASELINES
+        },
+        "node_calls_per_sample": {
+            key: round(rows["snow"][f"{key}_calls"] / samples, 1) for key in NODE_FUNCTIONS
+        },
+    }
+
+
+def run(quick: bool = False) -> dict:
+    if shutil.which("valgrind") is None:
+        return {"skipped": "valgrind is not installed (apt install valgrind)"}
+    from scripts.bench import shader_cost_worker as worker
+
+    if quick:
+        scenes, variants, size, samples = ("default",), ("principled", "snow"), (64, 36), 1
+    else:
+        scenes, variants, size, samples = ("default", "outdoor"), worker.VARIANTS, (320, 180), 1
+    jobs = [(s, v) for s in scenes for v in variants]
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        counted = list(pool.map(lambda job: _count(*job, size, samples), jobs))
+    per_sample = size[0] * size[1] * samples
+    out = {"resolution": list(size), "samples": samples}
+    for scene in scenes:
+        rows = {v: row for (s, v), row in zip(jobs, counted, strict=True) if s == scene}
+        out[scene] = summarise(rows, per_sample, worker.PART)
+    return out
+
+
+if __name__ == "__main__":
+    print(json.dumps(run(quick="--quick" in sys.argv[1:]), indent=2))
