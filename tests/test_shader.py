@@ -120,6 +120,8 @@ FINGERPRINTS = {
     10: "419edeeb40a81f0f3881a2ab4abb97d147a000f059089a789afafb0c64d0bbf1",  # measured relief
     11: "c1cf833acccebbfa370f517d1d098d0135e713f659739c9ceab669b3fd288726",  # relief normal by
     # forward differences (nothing tripled by a Bump node), relief faded by distance, fewer nodes
+    12: "dad757d6e46224b2bb3d82825006536f823cdb28b55ea110b39a1b6026181c1b",  # indirect rays'
+    # own diffuse (no camera-branch weights on indirect hits), the gain and 1 / c folded
 }
 
 

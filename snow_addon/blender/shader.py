@@ -65,7 +65,7 @@ from .nodes import NodeBuilder, vec
 __all__ = ["GLINT_AOV", "GROUP_NAME", "MATERIAL_NAME", "MATERIAL_TAG", "NODE_NAME", "REV_KEY"]
 
 #: Bump when the graph changes; older groups in a file are rebuilt in place on load/ensure.
-SHADER_REV = 11
+SHADER_REV = 12
 LIT_GLINTS_REV = 6  # the first revision whose "Glint Intensity" is a gain (lit glints)
 LEVEL_OFFSET = 1.0e6  # a crystal's cell of level s hashes as cell + (0, 0, s * LEVEL_OFFSET)
 #: W of the 4D white noises: COIN_W splits or merges a coarse cell, EXTRA_W draws the physical
@@ -470,11 +470,11 @@ class Frame(NamedTuple):
 
 class Albedo(NamedTuple):
     albedo: bpy.types.NodeSocket  # the empirical diffuse colour
-    plain: bpy.types.NodeSocket  # Diffuse(albedo) without relief: what indirect rays see
+    plain: bpy.types.NodeSocket  # Diffuse(albedo) without relief: the faded relief's closure
 
 
 class Relief(NamedTuple):
-    normal: bpy.types.NodeSocket  # bumped normal
+    normal: bpy.types.NodeSocket  # bumped normal, not normalised (the closures normalise)
     detailed: bpy.types.NodeSocket  # Diffuse(albedo, bump, varied roughness), faded by distance
     displacement: bpy.types.NodeSocket
     height: bpy.types.NodeSocket  # the bump's height (m)
@@ -553,12 +553,12 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> Generator[float, None, None
     )
     yield built()
     phys = yield from _physical(
-        b, p, frame, relief.normal, crystals, mask, glints.prism_pick, built
+        b, p, frame, b.vmath("NORMALIZE", relief.normal), crystals, mask, glints.prism_pick, built
     )
     yield built()
     any_mask = b.lerp(mask.mask, phys.mask, p["Physical Mode"])
     terms = (frame.k, i_is, i_ss, any_mask, crystals, relief)
-    empirical = (albedo.plain, lit.closure, glints, relief.displacement)
+    empirical = (_plain_diffuse(b, p, albedo.albedo), lit.closure, glints, relief.displacement)
     _outputs(b, p, frame, empirical, phys, terms)
     b.place()
     yield 1.0
@@ -644,10 +644,18 @@ def _albedo(b: NodeBuilder, p, frame: Frame, i_is, i_ss) -> Albedo:
         "ADD", b.math("MULTIPLY", b.attribute(ATTR_RELATIVE_HEIGHT), p["Local Height"]), 1.0
     )
     albedo = b.vmath("SCALE", b.vmath("MAXIMUM", blue, (0.0, 0.0, 0.0)), scale=height)
+    return Albedo(albedo, _plain_diffuse(b, p, albedo))
+
+
+def _plain_diffuse(b: NodeBuilder, p, albedo):
+    """Diffuse(albedo, "Rough Diffuse"): the snow without relief. Each ray branch builds its
+    own: Cycles sums the mix weights of a closure reached by two paths, so one shared by the
+    camera and the indirect branch would make every indirect hit compute the camera branch's
+    weights (crystals, relief fade) before its jump."""
     plain = b.node("ShaderNodeBsdfDiffuse")
     b.feed(plain.inputs["Color"], albedo)
     b.feed(plain.inputs["Roughness"], p["Rough Diffuse"])
-    return Albedo(albedo, plain.outputs[0])
+    return plain.outputs[0]
 
 
 def _relief(b: NodeBuilder, p, frame: Frame, albedo: Albedo) -> Relief:
@@ -697,9 +705,13 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo: Albedo) -> Relief:
     r2 = snowfield.RELIEF_ROUGHNESS**2
     tail = r2 * snowfield.TEXTURE_INNER ** -math.log2(r2)
     share = b.math("MULTIPLY_ADD", b.math("POWER", longest, math.log2(r2)), -tail, 1.0)
-    per_unit = b.math("DIVIDE", math.sqrt(1.0 - r2) / PERLIN_STD, b.math("SQRT", share))
-    unit_noise = b.math("MULTIPLY", heights[0], per_unit)
-    metres = b.math("MULTIPLY", per_unit, b.math("MULTIPLY", rms, p["Relief Strength"]))
+    # per unit of relief a noise of c / sqrt(share); c goes with the constants it meets, which
+    # Cycles folds (one node less per pixel than the quotient)
+    c = math.sqrt(1.0 - r2) / PERLIN_STD
+    per_c = b.math("POWER", share, -0.5)
+    unit_noise = b.math("MULTIPLY", heights[0], per_c)  # the unit relief / c
+    strength = b.math("MULTIPLY", p["Relief Strength"], c)
+    metres = b.math("MULTIPLY", per_c, b.math("MULTIPLY", rms, strength))
     height = b.math("MULTIPLY", heights[0], metres)
     normal = _bumped_normal(b, frame, heights, b.math("DIVIDE", metres, step))
     varied = b.math(  # roughness x (1 + spread x noise x unit relief)
@@ -708,7 +720,7 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo: Albedo) -> Relief:
         b.math(
             "MULTIPLY_ADD",
             unit_noise,
-            b.math("MULTIPLY", p["Roughness Noise"], ROUGHNESS_SPREAD),
+            b.math("MULTIPLY", p["Roughness Noise"], ROUGHNESS_SPREAD * c),
             1.0,
         ),
         clamp=True,
@@ -723,7 +735,7 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo: Albedo) -> Relief:
     disp = b.node("ShaderNodeDisplacement")
     disp.inputs["Midlevel"].default_value = 0.0
     b.feed(disp.inputs["Height"], unit_noise)
-    b.feed(disp.inputs["Scale"], p["Displacement"])
+    b.feed(disp.inputs["Scale"], b.math("MULTIPLY", p["Displacement"], c))
     return Relief(
         normal,
         b.shader_mix(fade, albedo.plain, detailed.outputs[0]),
@@ -764,7 +776,8 @@ def _bumped_normal(b: NodeBuilder, frame: Frame, heights, per_step):
     along M z it is 0 (a 2D field), so the world gradient is d_x (M y x M z) / det + d_y
     (M z x M x) / det (the reciprocal basis of M's columns, det = M x . (M y x M z): exact
     for any affine M, sheared or mirrored). Unlike the Bump node, nothing feeding the height
-    is evaluated three times: only the fBm itself."""
+    is evaluated three times: only the fBm itself. Not normalised: a closure normalises its
+    normal, so where one is needed the caller normalises."""
     mx, my, mz = frame.axes
     yz = b.vmath("CROSS_PRODUCT", my, mz)
     zx = b.vmath("CROSS_PRODUCT", mz, mx)
@@ -777,7 +790,7 @@ def _bumped_normal(b: NodeBuilder, frame: Frame, heights, per_step):
     # its part along the surface: N - (g - (g.N) N) is (1 + g.N) N - g
     normal = frame.normal
     lift = b.math("ADD", b.vmath("DOT_PRODUCT", gradient, normal), 1.0)
-    return b.vmath("NORMALIZE", b.vmath("SUBTRACT", b.vmath("SCALE", normal, scale=lift), gradient))
+    return b.vmath("SUBTRACT", b.vmath("SCALE", normal, scale=lift), gradient)
 
 
 def _world_axes(b: NodeBuilder):
@@ -948,11 +961,11 @@ def _lit_glints(b: NodeBuilder, p, frame: Frame, crystals: Crystals, gates, albe
         ),
         b.math("MULTIPLY", b.vmath("DOT_PRODUCT", frame.normal, frame.view), 0.5),
     )
-    lit = b.math("MULTIPLY", b.math("SUBTRACT", 1.0, p["Thesis Glints"]), keep)
-    weight = b.math(
+    gain = b.math("MULTIPLY", p["Glint Intensity"], b.math("SUBTRACT", 1.0, p["Thesis Glints"]))
+    weight = b.math(  # constants apart: Cycles folds the gain into one factor
         "MULTIPLY",
-        b.math("MULTIPLY", fresnel.outputs["Fac"], p["Glint Intensity"]),
-        b.math("MULTIPLY", lit, seen),
+        b.math("MULTIPLY", fresnel.outputs["Fac"], gain),
+        b.math("MULTIPLY", keep, seen),
         clamp=True,
     )
     glossy = b.node("ShaderNodeBsdfGlossy", distribution="BECKMANN")
@@ -999,8 +1012,8 @@ def _physical(b: NodeBuilder, p, frame: Frame, normal, crystals: Crystals, mask,
 def _outputs(b: NodeBuilder, p, frame, empirical, phys, terms) -> None:
     """The AOVs, the debug terms and the closures by ray type, mode and debug selector.
 
-    ``empirical``: (plain diffuse, camera closure with the lit glints, Glints, relief
-    displacement). Indirect rays
+    ``empirical``: (the indirect rays' plain diffuse, camera closure with the lit glints, Glints,
+    relief displacement). Indirect rays
     see only the plain diffuse (or the plain Principled). The AOV GLINT_AOV carries the
     Thesis glints' radiance; GLINT_LIT_AOV is the share of the snow's glossy light that is
     glints (1 where lit glints or the physical facets shine), which the bloom multiplies with
@@ -1051,7 +1064,9 @@ def _debug_terms(b: NodeBuilder, p, frame: Frame, terms):
         b.feed(socket, value)
     debug = b.node("ShaderNodeEmission")
     colour = b.vlerp(vec(b, term), crystal_id.outputs[0], b.equals(sel, 6.0))
-    normal = b.vmath("MULTIPLY_ADD", relief.normal, (0.5, 0.5, 0.5), (0.5, 0.5, 0.5))
+    normal = b.vmath(
+        "MULTIPLY_ADD", b.vmath("NORMALIZE", relief.normal), (0.5, 0.5, 0.5), (0.5, 0.5, 0.5)
+    )
     b.feed(debug.inputs["Color"], b.vlerp(colour, normal, b.equals(sel, 9.0)))
     debug.inputs["Strength"].default_value = 1.0
     return debug.outputs[0], b.math("GREATER_THAN", sel, 0.5)
