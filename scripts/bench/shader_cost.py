@@ -124,17 +124,18 @@ def run(quick: bool = False) -> dict:
     from scripts.bench import shader_cost_worker as worker
 
     if quick:
-        scenes, variants, size, samples = ("default",), ("principled", "snow"), (64, 36), 1
+        scenes, variants, size, samples = ("default",), BASELINES, (64, 36), 1
     else:
         scenes, variants, size, samples = ("default", "outdoor"), worker.VARIANTS, (320, 180), 1
     jobs = [(s, v) for s in scenes for v in variants]
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         counted = list(pool.map(lambda job: _count(*job, size, samples), jobs))
     per_sample = size[0] * size[1] * samples
+    parts = {variant: part for variant, (part, _) in worker.SURGERY.items()}
     out = {"resolution": list(size), "samples": samples}
     for scene in scenes:
         rows = {v: row for (s, v), row in zip(jobs, counted, strict=True) if s == scene}
-        out[scene] = summarise(rows, per_sample, worker.PART)
+        out[scene] = summarise(rows, per_sample, parts)
     return out
 
 

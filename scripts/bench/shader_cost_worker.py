@@ -4,9 +4,9 @@ taken out by editing its node group ("surgery", below), or a plain Principled BS
 
 Each surgery leaves Cycles a graph it folds the same way as a material without that part, so
 the instructions it saves are that part's cost (tests/test_bench.py renders each against its
-twin: no relief = "Relief Strength" and "Roughness Noise" 0, no lit glints = "Glint
-Intensity" 0, no thesis terms = the mesh without its curvature and height attributes, per-object
-constants = the same pixels).
+twin: no relief = a "Relief Scale" too fine to draw, no lit glints = "Glint Intensity" 0, no
+thesis terms = the mesh without its curvature and height attributes, per-object constants =
+the same pixels).
 
     python -m scripts.bench.shader_cost_worker ARGS_JSON      (renders; prints nothing)
 """
@@ -26,7 +26,8 @@ from snow_addon.blender import scene as snow_scene
 from snow_addon.blender import shader
 from snow_addon.core import names
 
-GLOSSY_IDS = ("ShaderNodeBsdfGlossy", "ShaderNodeBsdfAnisotropic")  # 4.x names Glossy so
+#: a Glossy BSDF made by nodes.new("ShaderNodeBsdfGlossy") has the second id on 4.x and 5.x
+GLOSSY_IDS = ("ShaderNodeBsdfGlossy", "ShaderNodeBsdfAnisotropic")
 
 
 def _feeding_mix(node) -> bpy.types.ShaderNode:
@@ -101,17 +102,12 @@ def per_object_constants(tree, obj) -> None:
             _constant(tree, node.outputs["Vector"], (*band, 0.0, 0.0, 0.0)[:3])
 
 
+#: variant -> (the part of the model it prices, its surgery)
 SURGERY = {
-    "no_relief": no_relief,
-    "no_lit_glints": no_lit_glints,
-    "no_thesis_terms": no_thesis_terms,
-    "per_object_constants": per_object_constants,
-}
-PART = {  # the part of the model each surgery prices
-    "no_relief": "relief",
-    "no_lit_glints": "lit_glints",
-    "no_thesis_terms": "thesis_terms",
-    "per_object_constants": "per_object_values",
+    "no_relief": ("relief", no_relief),
+    "no_lit_glints": ("lit_glints", no_lit_glints),
+    "no_thesis_terms": ("thesis_terms", no_thesis_terms),
+    "per_object_constants": ("per_object_values", per_object_constants),
 }
 VARIANTS = ("principled", "snow", *SURGERY)
 
@@ -136,7 +132,7 @@ def apply_variant(obj: bpy.types.Object, variant: str) -> None:
     if variant == "principled":
         obj.data.materials[0] = bench_shader._principled(bpy)
     elif variant in SURGERY:
-        SURGERY[variant](shader.group_node(obj.active_material).node_tree, obj)
+        SURGERY[variant][1](shader.group_node(obj.active_material).node_tree, obj)
 
 
 def main(args: dict) -> None:
