@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 
@@ -176,3 +177,51 @@ def test_each_cost_surgery_shades_like_its_twin(blank, variant):
     if variant != "per_object_constants":
         shown = np.mean(np.abs(whole - twin).max(axis=-1) > 1e-3)
         assert shown > 0.05, f"{variant}: the part changed only {shown:.1%} of the pixels"
+
+
+def _surgery_of(part):
+    from scripts.bench import shader_cost_worker as worker
+
+    return next(v for v, (priced, _) in worker.SURGERY.items() if priced == part)
+
+
+@pytest.mark.parametrize("switch", ["relief_off", "lit_glints_off"])
+def test_each_switch_shades_like_the_surgery_of_its_part(blank, switch):
+    """A user's own control turns its part off whole: Relief Strength 0 takes the relief's
+    normal and its roughness variation, Glint Intensity 0 the lit glints, exactly as the
+    bench's surgery of that part does (so Cycles can fold the part away: test below)."""
+    from render_helpers import render
+
+    from scripts.bench import shader_cost_worker as worker
+
+    size = (48, 36)
+    renders = {}
+    for variant in ("snow", switch, _surgery_of(worker.SWITCHES[switch][0])):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        scene, obj, _mat = _surgery_scene(blank)
+        worker.apply_variant(obj, variant)
+        renders[variant] = render(scene, size=size, samples=2)[..., :3]
+    whole, off, cut = renders.values()
+    assert np.isfinite(off).all() and off.mean() > 0.05
+    differing = np.mean(np.abs(off - cut).max(axis=-1) > 1e-4)
+    assert differing <= 0.01, f"{switch}: {differing:.1%} of the pixels differ from the surgery"
+    shown = np.mean(np.abs(whole - off).max(axis=-1) > 1e-3)
+    assert shown > 0.05, f"{switch}: the part changed only {shown:.1%} of the pixels"
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind (instruction counts)")
+@pytest.mark.parametrize("switch", ["relief_off", "lit_glints_off"])
+def test_each_switch_saves_what_its_part_costs(switch):
+    """Switched off by its control, a part costs Cycles nothing: the instructions of the
+    default bench scene with the switch equal those with the part cut out of the graph."""
+    from scripts.bench import shader_cost
+    from scripts.bench import shader_cost_worker as worker
+
+    size = (64, 36)
+    off = shader_cost._count("default", switch, size, 1)
+    cut = shader_cost._count("default", _surgery_of(worker.SWITCHES[switch][0]), size, 1)
+    snow = shader_cost._count("default", "snow", size, 1)
+    assert "error" not in off and "error" not in cut and "error" not in snow, (off, cut, snow)
+    saved = snow["instructions"] - cut["instructions"]
+    assert saved > 0.1 * snow["instructions"]  # the part is a real share of the cost
+    assert abs(off["instructions"] - cut["instructions"]) <= 0.002 * snow["instructions"]

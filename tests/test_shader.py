@@ -122,6 +122,8 @@ FINGERPRINTS = {
     # forward differences (nothing tripled by a Bump node), relief faded by distance, fewer nodes
     12: "dad757d6e46224b2bb3d82825006536f823cdb28b55ea110b39a1b6026181c1b",  # indirect rays'
     # own diffuse (no camera-branch weights on indirect hits), the gain and 1 / c folded
+    13: "e7f12fff116e4b0bac5669afa0db6ea1ed400a983d18faff51d0097496e0f857",  # "Relief Strength"
+    # 0 gates the relief off whole (Cycles folds it), its roughness variation in one node
 }
 
 

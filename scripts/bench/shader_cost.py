@@ -11,6 +11,8 @@ part's cost is the difference of two counts. Reported per scene:
 - ``per_sample_ratio``: snow / Principled, the shading cost per sample without the fixed
   per-render work (scene sync, the world's importance map) that dilutes the timed ratio;
 - ``parts_M``: what each part costs (snow minus snow without it) and ``above_principled_M``;
+- ``switched_off``: what a user saves by turning a part off with its own control (Relief
+  Strength 0, Glint Intensity 0: Cycles folds the part away) and the per-sample ratio left;
 - ``node_calls_per_sample``: Math and Vector Math nodes Cycles ran per sample (all rays), the
   count that sets the shader's cost (each node ~100 instructions, whatever it computes).
 
@@ -101,7 +103,8 @@ def _count(scene: str, variant: str, size, samples: int) -> dict:
 
 def summarise(rows: dict[str, dict], samples: int, parts: dict[str, str]) -> dict:
     """A scene's report from its variants' rows (see the module docstring); ``samples``: the
-    render's pixels times samples per pixel; ``parts``: the part each surgery variant prices."""
+    render's pixels times samples per pixel; ``parts``: the part each surgery variant prices
+    (the other variants beside the baselines are switches)."""
     if any("error" in r for r in rows.values()):
         return {"errors": {v: r["error"] for v, r in rows.items() if "error" in r}}
     ir = {v: r["instructions"] for v, r in rows.items()}
@@ -110,7 +113,15 @@ def summarise(rows: dict[str, dict], samples: int, parts: dict[str, str]) -> dic
         "per_sample_ratio": round(ir["snow"] / ir["principled"], 3),
         "above_principled_M": round((ir["snow"] - ir["principled"]) / 1e6, 1),
         "parts_M": {
-            parts[v]: round((ir["snow"] - n) / 1e6, 1) for v, n in ir.items() if v not in BASELINES
+            parts[v]: round((ir["snow"] - n) / 1e6, 1) for v, n in ir.items() if v in parts
+        },
+        "switched_off": {
+            v: {
+                "saves_M": round((ir["snow"] - n) / 1e6, 1),
+                "per_sample_ratio": round(n / ir["principled"], 3),
+            }
+            for v, n in ir.items()
+            if v not in parts and v not in BASELINES
         },
         "node_calls_per_sample": {
             key: round(rows["snow"][f"{key}_calls"] / samples, 1) for key in NODE_FUNCTIONS

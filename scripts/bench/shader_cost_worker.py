@@ -1,6 +1,7 @@
 """One render of scripts/bench/shader_cost, in a fresh process that valgrind runs: a bench
 scene of scripts/bench/shader with the Snow material whole, or with one part of the model
-taken out by editing its node group ("surgery", below), or a plain Principled BSDF.
+taken out by editing its node group ("surgery", below) or switched off by its own control
+(SWITCHES), or a plain Principled BSDF.
 
 Each surgery leaves Cycles a graph it folds the same way as a material without that part, so
 the instructions it saves are that part's cost (tests/test_bench.py renders each against its
@@ -109,7 +110,13 @@ SURGERY = {
     "no_thesis_terms": ("thesis_terms", no_thesis_terms),
     "per_object_constants": ("per_object_values", per_object_constants),
 }
-VARIANTS = ("principled", "snow", *SURGERY)
+#: variant -> (the part a user's own control switches off, the parameters that do it): what
+#: the part costs a user who turns it off, to set beside its surgery's price
+SWITCHES = {
+    "relief_off": ("relief", {"relief_strength": 0.0}),
+    "lit_glints_off": ("lit_glints", {"glint_intensity": 0.0}),
+}
+VARIANTS = ("principled", "snow", *SURGERY, *SWITCHES)
 
 
 def prepare(scene_name: str, variant: str, size, samples: int) -> bpy.types.Object:
@@ -133,6 +140,8 @@ def apply_variant(obj: bpy.types.Object, variant: str) -> None:
         obj.data.materials[0] = bench_shader._principled(bpy)
     elif variant in SURGERY:
         SURGERY[variant][1](shader.group_node(obj.active_material).node_tree, obj)
+    elif variant in SWITCHES:
+        shader.set_params(obj.active_material, SWITCHES[variant][1])
 
 
 def main(args: dict) -> None:

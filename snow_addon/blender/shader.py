@@ -65,7 +65,7 @@ from .nodes import NodeBuilder, vec
 __all__ = ["GLINT_AOV", "GROUP_NAME", "MATERIAL_NAME", "MATERIAL_TAG", "NODE_NAME", "REV_KEY"]
 
 #: Bump when the graph changes; older groups in a file are rebuilt in place on load/ensure.
-SHADER_REV = 12
+SHADER_REV = 13
 LIT_GLINTS_REV = 6  # the first revision whose "Glint Intensity" is a gain (lit glints)
 LEVEL_OFFSET = 1.0e6  # a crystal's cell of level s hashes as cell + (0, 0, s * LEVEL_OFFSET)
 #: W of the 4D white noises: COIN_W splits or merges a coarse cell, EXTRA_W draws the physical
@@ -714,15 +714,15 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo: Albedo) -> Relief:
     metres = b.math("MULTIPLY", per_c, b.math("MULTIPLY", rms, strength))
     height = b.math("MULTIPLY", heights[0], metres)
     normal = _bumped_normal(b, frame, heights, b.math("DIVIDE", metres, step))
-    varied = b.math(  # roughness x (1 + spread x noise x unit relief)
-        "MULTIPLY",
-        p["Rough Diffuse"],
+    varied = b.math(  # roughness x (1 + spread x noise x unit relief), one node per pixel
+        "MULTIPLY_ADD",
+        unit_noise,
         b.math(
-            "MULTIPLY_ADD",
-            unit_noise,
+            "MULTIPLY",
+            p["Rough Diffuse"],
             b.math("MULTIPLY", p["Roughness Noise"], ROUGHNESS_SPREAD * c),
-            1.0,
         ),
+        p["Rough Diffuse"],
         clamp=True,
     )
     detailed = b.node("ShaderNodeBsdfDiffuse")
@@ -730,8 +730,11 @@ def _relief(b: NodeBuilder, p, frame: Frame, albedo: Albedo) -> Relief:
     b.feed(detailed.inputs["Roughness"], varied)
     b.feed(detailed.inputs["Normal"], normal)
     # where even the longest wave is under RELIEF_PIXELS pixels the relief fades out over an
-    # octave into the plain diffuse, and Cycles skips all that only feeds it
-    fade = b.math("ADD", drawn, 1.0, clamp=True)
+    # octave into the plain diffuse, and Cycles skips all that only feeds it; "Relief
+    # Strength" 0 turns it off (its roughness variation with it): a constant gate, so Cycles
+    # folds the fade to 0 and drops the relief whole (a product by 1 costs no node either)
+    on = b.math("GREATER_THAN", p["Relief Strength"], 0.0)
+    fade = b.math("MULTIPLY", b.math("ADD", drawn, 1.0, clamp=True), on)
     disp = b.node("ShaderNodeDisplacement")
     disp.inputs["Midlevel"].default_value = 0.0
     b.feed(disp.inputs["Height"], unit_noise)
