@@ -209,19 +209,25 @@ def test_each_switch_shades_like_the_surgery_of_its_part(blank, switch):
     assert shown > 0.05, f"{switch}: the part changed only {shown:.1%} of the pixels"
 
 
-@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind (instruction counts)")
-@pytest.mark.parametrize("switch", ["relief_off", "lit_glints_off"])
-def test_each_switch_saves_what_its_part_costs(switch):
+@pytest.mark.skipif(
+    shutil.which("valgrind") is None or not os.environ.get("SNOW_TEST_VALGRIND"),
+    reason="instruction counts: valgrind and SNOW_TEST_VALGRIND=1 (about 5 min)",
+)
+def test_each_switch_saves_what_its_part_costs():
     """Switched off by its control, a part costs Cycles nothing: the instructions of the
-    default bench scene with the switch equal those with the part cut out of the graph."""
+    default bench scene with each switch equal those with its part cut out of the graph."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from scripts.bench import shader_cost
     from scripts.bench import shader_cost_worker as worker
 
-    size = (64, 36)
-    off = shader_cost._count("default", switch, size, 1)
-    cut = shader_cost._count("default", _surgery_of(worker.SWITCHES[switch][0]), size, 1)
-    snow = shader_cost._count("default", "snow", size, 1)
-    assert "error" not in off and "error" not in cut and "error" not in snow, (off, cut, snow)
-    saved = snow["instructions"] - cut["instructions"]
-    assert saved > 0.1 * snow["instructions"]  # the part is a real share of the cost
-    assert abs(off["instructions"] - cut["instructions"]) <= 0.002 * snow["instructions"]
+    pairs = {s: _surgery_of(part) for s, (part, _values) in worker.SWITCHES.items()}
+    variants = ["snow", *pairs, *pairs.values()]
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        counted = pool.map(lambda v: shader_cost._count("default", v, (64, 36), 1), variants)
+        rows = dict(zip(variants, counted, strict=True))
+    assert not [r for r in rows.values() if "error" in r], rows
+    ir = {v: r["instructions"] for v, r in rows.items()}
+    for switch, surgery in pairs.items():
+        assert ir["snow"] - ir[surgery] > 0.1 * ir["snow"], surgery  # a real share of the cost
+        assert abs(ir[switch] - ir[surgery]) <= 0.002 * ir["snow"], (switch, ir)
