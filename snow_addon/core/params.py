@@ -301,7 +301,8 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         10.0,
         (0.0, 3.0),
-        "Height of the micro relief: 1 = the measured roughness of snow (core.snowfield)",
+        "Height of the micro relief: 1 = the measured roughness of snow (core.snowfield); "
+        "0 turns the relief off, and Cycles then skips it (a faster render)",
     ),
     _f(
         "relief_scale",
