@@ -139,13 +139,15 @@ def _surgery_scene(blank):
 
 
 def _twin(variant, scene, obj, mat):
-    """The same scene set up, without surgery, to shade as ``variant`` should."""
+    """The same scene set up, without surgery, to shade as ``variant`` should (the lit glints'
+    twin is their switch, Glint Intensity 0)."""
+    from scripts.bench import shader_cost_worker as worker
     from snow_addon.blender import shader
 
     if variant == "no_relief":  # a relief too fine to draw: faded out, skipped by Cycles
         shader.set_params(mat, {"relief_scale": 1e4})
     elif variant == "no_lit_glints":
-        shader.set_params(mat, {"glint_intensity": 0.0})
+        shader.set_params(mat, worker.SWITCHES["lit_glints_off"][1])
     elif variant == "no_thesis_terms":
         for name in ("snow_curvature", "snow_relative_height"):
             obj.data.attributes.remove(obj.data.attributes[name])
@@ -185,11 +187,11 @@ def _surgery_of(part):
     return next(v for v, (priced, _) in worker.SURGERY.items() if priced == part)
 
 
-@pytest.mark.parametrize("switch", ["relief_off", "lit_glints_off"])
+@pytest.mark.parametrize("switch", ["relief_off"])  # lit_glints_off: the twin test above
 def test_each_switch_shades_like_the_surgery_of_its_part(blank, switch):
     """A user's own control turns its part off whole: Relief Strength 0 takes the relief's
-    normal and its roughness variation, Glint Intensity 0 the lit glints, exactly as the
-    bench's surgery of that part does (so Cycles can fold the part away: test below)."""
+    normal and its roughness variation, exactly as the bench's surgery of that part does (so
+    Cycles can fold the part away: test below)."""
     from render_helpers import render
 
     from scripts.bench import shader_cost_worker as worker
