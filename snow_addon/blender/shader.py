@@ -40,7 +40,7 @@ from typing import NamedTuple
 import bpy
 import numpy as np
 
-from ..core import glitter, lod, params, physical, snowfield
+from ..core import glitter, lod, params, physical, snowfield, sparkle
 from ..core.curvature import finish
 from ..core.names import (
     ATTR_CURVATURE,
@@ -65,9 +65,16 @@ from .nodes import NodeBuilder, vec
 __all__ = ["GLINT_AOV", "GROUP_NAME", "MATERIAL_NAME", "MATERIAL_TAG", "NODE_NAME", "REV_KEY"]
 
 #: Bump when the graph changes; older groups in a file are rebuilt in place on load/ensure.
-SHADER_REV = 13
+SHADER_REV = 14
 LIT_GLINTS_REV = 6  # the first revision whose "Glint Intensity" is a gain (lit glints)
 LEVEL_OFFSET = 1.0e6  # a crystal's cell of level s hashes as cell + (0, 0, s * LEVEL_OFFSET)
+#: W of the 4D white noises of the sparkle cells (core.sparkle): the cell's randoms and the
+#: coin that merges or splits a coarse cell; apart from each other, COIN_W and EXTRA_W
+SPARKLE_W = 4.21
+SPARKLE_COIN_W = 9.73
+#: A lamp facet within this many lobe half widths ("Glint Angle") of the bound sun's H gives
+#: no glint: the sun's own sparkles are counted (Beckmann at 3 widths: e^-6 of its peak)
+SUN_FACETS_COUNTED = 3.0
 #: W of the 4D white noises: COIN_W splits or merges a coarse cell, EXTRA_W draws the physical
 #: mode's three randoms. Blender's 3D White Noise equals the 4D one at W = 1 (G) and 2 (B), so
 #: these must differ from 1, 2 and each other to give independent numbers.
@@ -483,8 +490,7 @@ class Relief(NamedTuple):
 class Crystals(NamedTuple):
     """The crystal under the shading point: level of detail s and 2^-s, its cell (hash input),
     its randoms u1..u3, the share that can sparkle, its random unit vector, its facing vector,
-    the empirical cone's axis (V or H), the facet alphas (_facet_alphas) and the Beckmann
-    alpha of this crystal's facet lobe, 2^s alpha_c (core.lod.facet_alphas)."""
+    the empirical cone's axis (V or H) and the facet alphas (_facet_alphas)."""
 
     level: bpy.types.NodeSocket
     shrink: bpy.types.NodeSocket
@@ -497,7 +503,6 @@ class Crystals(NamedTuple):
     facing: bpy.types.NodeSocket
     axis: bpy.types.NodeSocket
     alphas: tuple
-    alpha_c: bpy.types.NodeSocket
 
 
 class GlintMask(NamedTuple):
@@ -515,9 +520,11 @@ class Glints(NamedTuple):
     tint: bpy.types.NodeSocket  # white or the crystal's prism colour
 
 
-class LitGlints(NamedTuple):
-    closure: bpy.types.NodeSocket  # the detailed diffuse with the crystal's facet mixed in
-    weight: bpy.types.NodeSocket  # the facet's share of the closure
+class Sparkles(NamedTuple):
+    weight: bpy.types.NodeSocket  # the sparkle facet's share of the closure, in [0, 1]
+    normal: bpy.types.NodeSocket  # H where the cell counts sun facets, else its lamp facet
+    mask: bpy.types.NodeSocket  # the sun facets' share of the cell, in [0, 1]
+    level: bpy.types.NodeSocket  # the cell's level s (core.sparkle)
 
 
 class Physical(NamedTuple):
@@ -548,17 +555,20 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> Generator[float, None, None
     yield built()
     mask = _glint_mask(b, p, frame, crystals)
     glints = _glints(b, p, frame, crystals, mask)
-    lit = _lit_glints(
-        b, p, frame, crystals, (mask.keep, glints.tint), albedo.albedo, relief.detailed
-    )
+    normal = b.vmath("NORMALIZE", relief.normal)
+    sparkles = _sparkles(b, p, frame, normal)
+    facet = _sparkle_closure(b, p, sparkles, albedo.albedo)
+    lit = b.shader_mix(sparkles.weight, relief.detailed, facet)
     yield built()
     phys = yield from _physical(
-        b, p, frame, b.vmath("NORMALIZE", relief.normal), crystals, mask, glints.prism_pick, built
+        b, p, frame, normal, crystals, (mask, glints.prism_pick, sparkles, facet), built
     )
     yield built()
-    any_mask = b.lerp(mask.mask, phys.mask, p["Physical Mode"])
+    any_mask = b.lerp(
+        b.lerp(sparkles.mask, mask.mask, p["Thesis Glints"]), phys.mask, p["Physical Mode"]
+    )
     terms = (frame.k, i_is, i_ss, any_mask, crystals, relief)
-    empirical = (_plain_diffuse(b, p, albedo.albedo), lit.closure, glints, relief.displacement)
+    empirical = (_plain_diffuse(b, p, albedo.albedo), lit, glints, relief.displacement)
     _outputs(b, p, frame, empirical, phys, terms)
     b.place()
     yield 1.0
@@ -848,8 +858,7 @@ def _crystals(b: NodeBuilder, p, frame: Frame) -> Crystals:
     u1, u2, u3 = rnd.outputs
     sphere, facing = _crystal_facing(b, p, frame.normal, u1, u2)
     share = b.math("DIVIDE", p["Crystal Share"], cuts)
-    alpha_c = b.math("DIVIDE", alphas[1], shrink)
-    return Crystals(level, shrink, cell, u1, u2, u3, share, sphere, facing, axis, alphas, alpha_c)
+    return Crystals(level, shrink, cell, u1, u2, u3, share, sphere, facing, axis, alphas)
 
 
 def _crystal_facing(b: NodeBuilder, p, normal, u1, u2):
@@ -933,54 +942,230 @@ def _glints(b: NodeBuilder, p, frame: Frame, crystals: Crystals, mask: GlintMask
     return Glints(radiance, emission.outputs[0], prism_pick, tint)
 
 
-def _lit_glints(b: NodeBuilder, p, frame: Frame, crystals: Crystals, gates, albedo, detailed):
-    """Lit glints: each kept crystal is an ice facet (normal m = its facing vector) that
-    reflects the lights through a Beckmann lobe of alpha_c (half width the glint angle,
-    widened by the crystal level), so the renderer itself picks the facets with m near the
-    half vector of each light and V, and shadows, colours and scales them with that light.
+def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
+    """Sparkles as counts of sun-mirroring ice facets (core.sparkle), and the lamps' glints.
 
-    The facet takes the share w = clamp(gain F(V.m)) of the closure from the snow's diffuse
-    ("Glint Intensity" = gain, F the Fresnel of "Ice IOR"; 0 where the mirror direction of V
-    points below the surface or with "Thesis Glints" 1) and returns the snow albedo times the
-    prism tint (``gates``: keep, tint): per channel the reflectance is
-    (1 - w) albedo + w albedo tint R_lobe <= albedo (R_lobe <= 1), glints move energy
-    into sparkles and create none.
+    The cell of the pixel's level (cells of about a pixel, core.sparkle.level) draws K, its
+    count of facets that mirror the bound sun (Poisson of mean N p); where K > 0 the closure's
+    normal is H and its weight the facets' share of the cell times F(V.H) ("Glint Intensity"
+    = gain): the renderer lights that facet lobe with the sun's own strength, colour and
+    shadow. Where K = 0 the cell shows one facet m of the GGX tilts (the lamps', spots' and
+    sky's glints, as the lit glints were: weight gain F(V.m), 0 where its mirror direction of V
+    leaves below the surface or where m would mirror the bound sun, which the count has
+    counted). The facet lobe is never widened: a distant sparkle is a dim point, not a patch.
+    ``normal``: the shading normal (unit).
     """
-    keep, tint = gates
     b.section()
-    facet = crystals.facing
+    edge = b.math("MULTIPLY", p["Grain Radius"], math.sqrt(sparkle.FACET_AREA_PER_R2))
+    lattice = b.vmath("SCALE", frame.metres, scale=b.math("DIVIDE", 1.0, edge))
+    continuous = b.math(
+        "MAXIMUM",
+        b.math(
+            "SUBTRACT",
+            b.math("LOGARITHM", b.math("DIVIDE", frame.pixel, edge), 2.0),
+            sparkle.LEVEL_BIAS,
+        ),
+        0.0,
+    )
+    base = b.math("FLOOR", continuous)
+    coarse = b.vmath(
+        "FLOOR", b.vmath("SCALE", lattice, scale=b.math("POWER", 0.5, b.math("ADD", base, 1.0)))
+    )
+    coin = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")
+    b.feed(coin.inputs["Vector"], coarse)
+    coin.inputs["W"].default_value = SPARKLE_COIN_W
+    level = b.math(
+        "ADD",
+        base,
+        b.math("LESS_THAN", coin.outputs["Value"], b.math("SUBTRACT", continuous, base)),
+    )
+    shrink = b.math("POWER", 0.5, level)
+    cell = b.vmath(
+        "MULTIPLY_ADD",
+        vec(b, level),
+        (0.0, 0.0, LEVEL_OFFSET),
+        b.vmath("FLOOR", b.vmath("SCALE", lattice, scale=shrink)),
+    )
+    noise = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")
+    b.feed(noise.inputs["Vector"], cell)
+    noise.inputs["W"].default_value = SPARKLE_W
+    rnd = b.node("ShaderNodeSeparateColor")
+    b.feed(rnd.inputs["Color"], noise.outputs["Color"])
+    u1, u2, u3 = rnd.outputs
+    cuts = _lattice_cuts(b, frame)
+    count = _sun_count(b, p, frame, normal, (u1, shrink, cuts))
+    sun_hit = b.math("GREATER_THAN", count, 0.5)
+    gain = b.math("MULTIPLY", p["Glint Intensity"], b.math("SUBTRACT", 1.0, p["Thesis Glints"]))
+    b.section()
+    cos_vh = b.vmath("DOT_PRODUCT", frame.view, frame.half)
+    cos_nv = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", normal, frame.view), 1e-3)
+    share = b.math(  # K |n|_1 4^-s (V.H) / (N.V): the K facets' share of the cell
+        "MULTIPLY",
+        b.math("MULTIPLY", count, b.math("MULTIPLY", cuts, b.math("MULTIPLY", shrink, shrink))),
+        b.math("DIVIDE", cos_vh, cos_nv),
+    )
+    sun_fresnel = b.node("ShaderNodeFresnel")
+    b.feed(sun_fresnel.inputs["IOR"], p["Ice IOR"])
+    b.feed(sun_fresnel.inputs["Normal"], frame.half)
+    sun_weight = b.math("MULTIPLY", b.math("MULTIPLY", share, sun_fresnel.outputs["Fac"]), gain)
+    lamp_facet = _lamp_facet(b, p, normal, (u1, u2, u3))
+    lamp_weight = _lamp_weight(b, p, frame, normal, lamp_facet, gain)
+    b.section()
+    weight = b.math("MINIMUM", b.lerp(lamp_weight, sun_weight, sun_hit), 1.0)
+    return Sparkles(
+        weight=weight,
+        normal=b.vlerp(lamp_facet, frame.half, sun_hit),
+        mask=b.math("MINIMUM", share, 1.0),
+        level=level,
+    )
+
+
+def _lattice_cuts(b: NodeBuilder, frame: Frame):
+    """|n|_1 of the surface's normal in the lattice's metric space (normals scale by 1 / axis
+    length): the cells of a cubic lattice a plane cuts per cell face area (1 to sqrt 3)."""
+    metric_normal = b.vmath("NORMALIZE", b.vmath("DIVIDE", frame.object_normal, frame.lengths))
+    return b.vmath("DOT_PRODUCT", b.vmath("ABSOLUTE", metric_normal), (1.0, 1.0, 1.0))
+
+
+def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
+    """K, the cell's count of facets that mirror the bound sun: Poisson of mean lambda =
+    (4^s / |n|_1) pi alpha_f^2 D(H.N) G2 x "Crystal Share" (core.sparkle.poisson_count), drawn
+    from the cell's random ``u``; ``cell`` is (u, 2^-s, |n|_1). 0 where the sun is below."""
+    u, shrink, cuts = cell
+    b.section()
+    alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
+    alpha2 = b.math("MULTIPLY", alpha, alpha)
+    alpha_f = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
+    cos_hn = b.vmath("DOT_PRODUCT", frame.half, normal)
+    cos_nv = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", normal, frame.view), 1e-3)
+    cos_nl = b.vmath("DOT_PRODUCT", normal, frame.light)
+    ggx = b.math(  # alpha^2 / (pi (1 + (alpha^2 - 1) c^2)^2), the constants folded
+        "DIVIDE",
+        b.math("DIVIDE", alpha2, math.pi),
+        b.square(b.math("MULTIPLY_ADD", b.square(cos_hn), b.math("SUBTRACT", alpha2, 1.0), 1.0)),
+    )
+    g2 = b.math(
+        "DIVIDE",
+        1.0,
+        b.math(
+            "ADD",
+            b.math(
+                "ADD",
+                _smith_lambda(b, cos_nv, alpha2),
+                _smith_lambda(b, b.math("MAXIMUM", cos_nl, 1e-3), alpha2),
+            ),
+            1.0,
+        ),
+    )
+    per_facet = b.math(  # pi alpha_f^2 x share: constants, folded
+        "MULTIPLY", b.math("MULTIPLY", math.pi, b.square(alpha_f)), p["Crystal Share"]
+    )
+    lit = b.math(
+        "MULTIPLY",
+        b.math("GREATER_THAN", cos_nl, 0.0),
+        b.math("GREATER_THAN", cos_hn, 0.0),
+    )
+    mean = b.math(
+        "MULTIPLY",
+        b.math("MULTIPLY", b.math("MULTIPLY", ggx, g2), per_facet),
+        b.math("DIVIDE", lit, b.math("MULTIPLY", b.math("MULTIPLY", shrink, shrink), cuts)),
+    )
+    b.section()
+    first = b.math("EXPONENT", b.math("MULTIPLY", mean, -1.0))
+    small = b.math(
+        "ADD",
+        b.math("GREATER_THAN", u, first),
+        b.math("GREATER_THAN", u, b.math("MULTIPLY_ADD", first, mean, first)),
+    )
+    logistic = b.math(  # ln(u / (1 - u)) sqrt 3 / pi: a unit-variance symmetric deviate
+        "MULTIPLY",
+        b.math("LOGARITHM", b.math("DIVIDE", u, b.math("SUBTRACT", 1.0, u)), math.e),
+        math.sqrt(3.0) / math.pi,
+    )
+    large = b.math(
+        "MAXIMUM",
+        b.math(
+            "FLOOR",
+            b.math("MULTIPLY_ADD", logistic, b.math("SQRT", mean), b.math("ADD", mean, 0.5)),
+        ),
+        0.0,
+    )
+    return b.lerp(small, large, b.math("GREATER_THAN", mean, sparkle.NORMAL_FROM))
+
+
+def _lamp_facet(b: NodeBuilder, p, normal, randoms):
+    """The cell's facet for the lamps: ``normal`` tilted by a GGX angle of "Facet Roughness",
+    tan theta = alpha sqrt(u1 / (1 - u1)), towards the tangent part of a unit vector uniform on
+    the sphere (u2, u3)."""
+    u1, u2, u3 = randoms
+    b.section()
+    z = b.math("MULTIPLY_ADD", u2, 2.0, -1.0)
+    radius = b.math("SQRT", b.math("SUBTRACT", 1.0, b.math("MULTIPLY", z, z)))
+    phi = b.math("MULTIPLY", u3, 2.0 * math.pi)
+    sphere = b.node("ShaderNodeCombineXYZ")
+    b.feed(sphere.inputs["X"], b.math("MULTIPLY", radius, b.math("COSINE", phi)))
+    b.feed(sphere.inputs["Y"], b.math("MULTIPLY", radius, b.math("SINE", phi)))
+    b.feed(sphere.inputs["Z"], z)
+    sphere = sphere.outputs[0]
+    along = b.vmath("SCALE", normal, scale=b.vmath("DOT_PRODUCT", sphere, normal))
+    tangent = b.vmath("NORMALIZE", b.vmath("SUBTRACT", sphere, along))
+    u = b.math("MINIMUM", u1, 0.999999)
+    tan_theta = b.math(
+        "MULTIPLY",
+        b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"]),
+        b.math("SQRT", b.math("DIVIDE", u, b.math("SUBTRACT", 1.0, u))),
+    )
+    return b.vmath("NORMALIZE", b.vmath("MULTIPLY_ADD", tangent, vec(b, tan_theta), normal))
+
+
+def _lamp_weight(b: NodeBuilder, p, frame: Frame, normal, facet, gain):
+    """gain F(V.m) x "Crystal Share" for the lamps' facet m; 0 where its mirror direction R =
+    2 (V.m) m - V leaves below the surface ((V.m)(m.N) > (N.V) / 2 fails: a dark speck) or
+    where m lies within three lobe widths of the bound sun's H (those facets are counted)."""
+    b.section()
     fresnel = b.node("ShaderNodeFresnel")
     b.feed(fresnel.inputs["IOR"], p["Ice IOR"])
     b.feed(fresnel.inputs["Normal"], facet)
-    # the facet's mirror direction R = 2 (V.m) m - V must leave above the surface, R.N > 0
-    # (else its light is lost below the horizon: a dark speck): (V.m)(m.N) > (N.V) / 2, which
-    # needs V.m > 0 too (N.V the pixel width's own, so Cycles computes it once)
     seen = b.math(
         "GREATER_THAN",
         b.math(
             "MULTIPLY",
             b.vmath("DOT_PRODUCT", frame.view, facet),
-            b.vmath("DOT_PRODUCT", facet, frame.normal),
+            b.vmath("DOT_PRODUCT", facet, normal),
         ),
-        b.math("MULTIPLY", b.vmath("DOT_PRODUCT", frame.normal, frame.view), 0.5),
+        b.math("MULTIPLY", b.vmath("DOT_PRODUCT", normal, frame.view), 0.5),
     )
-    gain = b.math("MULTIPLY", p["Glint Intensity"], b.math("SUBTRACT", 1.0, p["Thesis Glints"]))
-    weight = b.math(  # constants apart: Cycles folds the gain into one factor
+    counted = b.math(
+        "GREATER_THAN",
+        b.vmath("DOT_PRODUCT", facet, frame.half),
+        b.math("COSINE", b.math("MULTIPLY", p["Glint Angle"], SUN_FACETS_COUNTED)),
+    )
+    gates = b.math("MULTIPLY", seen, b.math("SUBTRACT", 1.0, counted))
+    return b.math(
         "MULTIPLY",
-        b.math("MULTIPLY", fresnel.outputs["Fac"], gain),
-        b.math("MULTIPLY", keep, seen),
-        clamp=True,
+        b.math("MULTIPLY", fresnel.outputs["Fac"], b.math("MULTIPLY", gain, p["Crystal Share"])),
+        gates,
     )
+
+
+def _sparkle_closure(b: NodeBuilder, p, sparkles: Sparkles, albedo):
+    """The facets' Glossy: Beckmann lobe of the facet's flatness alpha_f (the "Glint Angle",
+    never widened) along the sparkle normal; colour the snow albedo (empirical: the facet's
+    light comes out of the snow's, so the reflectance stays <= albedo) or white (physical)."""
+    b.section()
     glossy = b.node("ShaderNodeBsdfGlossy", distribution="BECKMANN")
-    b.feed(glossy.inputs["Color"], b.vmath("MULTIPLY", albedo, tint))
-    b.feed(glossy.inputs["Roughness"], b.math("SQRT", crystals.alpha_c))
-    b.feed(glossy.inputs["Normal"], facet)
-    return LitGlints(b.shader_mix(weight, detailed, glossy.outputs[0]), weight)
+    b.feed(glossy.inputs["Color"], b.vlerp(albedo, (1.0, 1.0, 1.0), p["Physical Mode"]))
+    alpha_f = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
+    b.feed(glossy.inputs["Roughness"], b.math("SQRT", alpha_f))
+    b.feed(glossy.inputs["Normal"], sparkles.normal)
+    return glossy.outputs[0]
 
 
-def _physical(b: NodeBuilder, p, frame: Frame, normal, crystals: Crystals, mask, prism_pick, built):
-    """The physical mode (core.physical): Fresnel ice facets and prisms over Burley snow (a
-    generator: yields ``built()`` between the facets and the prisms, returns Physical)."""
+def _physical(b: NodeBuilder, p, frame: Frame, normal, crystals: Crystals, glints, built):
+    """The physical mode (core.physical): the sparkle facets and prisms over Burley snow (a
+    generator: yields ``built()`` between the facets and the prisms, returns Physical).
+    ``glints``: (GlintMask, the prism pick, Sparkles, the sparkle closure)."""
+    mask, prism_pick, sparkles, facet = glints
     # three more randoms per crystal, independent of u1..u3: Blender's 3D White Noise has
     # Value = R and G = the 4D noise at W = 1 (and B at W = 2), so W must be none of those
     extra = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")
@@ -988,15 +1173,18 @@ def _physical(b: NodeBuilder, p, frame: Frame, normal, crystals: Crystals, mask,
     extra.inputs["W"].default_value = EXTRA_W
     randoms = b.node("ShaderNodeSeparateColor")
     b.feed(randoms.inputs["Color"], extra.outputs["Color"])
-    r_slope, r_incidence, r_wedge = randoms.outputs
-    facet_mask, facet_closure = _physical_facets(
-        b,
-        p,
-        (normal, frame.view, frame.light, frame.half),
-        (crystals.sphere, r_slope, mask.keep, mask.sunward),
-        crystals.alphas,
-        crystals.shrink,
+    _r_slope, r_incidence, r_wedge = randoms.outputs
+    b.section()
+    weight = sparkles.weight
+    # the snow under a facet keeps what the facet does not reflect: (a - w) / (1 - w), so
+    # (1 - w) snow + w facet returns at most the albedo a (the facet's lobe reflects <= 1)
+    under = b.vmath(
+        "SCALE",
+        b.vmath("MAXIMUM", b.vmath("SUBTRACT", p["Snow Albedo"], vec(b, weight)), (0, 0, 0)),
+        scale=b.math("DIVIDE", 1.0, b.math("MAXIMUM", b.math("SUBTRACT", 1.0, weight), 1e-6)),
     )
+    snow = _principled(b, p, normal, specular=0.0, albedo=under)
+    facet_closure = b.shader_mix(weight, snow, facet)
     yield built()
     _prism_colour, prism_weight, prism_closure = _physical_prisms(
         b,
@@ -1009,7 +1197,7 @@ def _physical(b: NodeBuilder, p, frame: Frame, normal, crystals: Crystals, mask,
     )
     camera = b.shader_mix(prism_weight, facet_closure, prism_closure)
     indirect = _principled(b, p, frame.normal, specular=0.5)
-    return Physical(camera, indirect, facet_mask)
+    return Physical(camera, indirect, sparkles.mask)
 
 
 def _outputs(b: NodeBuilder, p, frame, empirical, phys, terms) -> None:
@@ -1163,119 +1351,6 @@ def _smith_lambda(b: NodeBuilder, cos_n, alpha2):
     return b.math(
         "MULTIPLY_ADD", b.math("SQRT", b.math("MULTIPLY_ADD", alpha2, tan2, 1.0)), 0.5, -0.5
     )
-
-
-def _physical_facets(b: NodeBuilder, p, frame, crystal, alphas, shrink):
-    """Ice facets: (lobe mask in [0, 1], closure of the snow with its facets).
-
-    ``frame`` is (normal, V, L, H), ``crystal`` (its random unit vector, its slope random u,
-    keep, sunward), ``alphas`` _facet_alphas, ``shrink`` 2^-s of its level s (_facet_normal).
-    Each facet reflects through a Beckmann lobe (no long tails: a nearly flat crystal face) of
-    alpha_c = tan(glint angle) / sqrt(ln 2), so its half width at half maximum is the glint
-    angle; a crystal of level of detail s has 2^s alpha_c (core.lod.facet_alphas).
-    The facet glossy is weighted by F(V.H) t with t = G2(V, L) (V.m)(H.m) / ((N.V)(H.N)): its
-    mean over many crystals is the smooth GGX lobe F D G2 E / (4 N.V) for facet lobes of any
-    width (E[D_c(H; m)(H.m)] over the facets is D(H)(H.N) by definition of the convolution;
-    bench/glints.py measures it).
-    """
-    normal, v, light, half = frame
-    _sphere, _r_slope, keep, sunward = crystal
-    alpha, _alpha_c0 = alphas
-    alpha_c = b.math("DIVIDE", alphas[1], shrink)
-    facet = _facet_normal(b, normal, crystal, alphas, alpha_c)
-    b.section()
-    fresnel = b.node("ShaderNodeFresnel")  # F(V.H): the lobe's mirror normal for the sun is H
-    b.feed(fresnel.inputs["IOR"], p["Ice IOR"])
-    b.feed(fresnel.inputs["Normal"], half)
-    alpha2 = b.math("MULTIPLY", alpha, alpha)
-    cos_nv = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", normal, v), 1e-3)
-    cos_nl = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", normal, light), 1e-3)
-    cos_hn = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", half, normal), 1e-3)
-    cos_vm = b.math(
-        "MULTIPLY",
-        b.math("MAXIMUM", b.vmath("DOT_PRODUCT", v, facet), 0.0),
-        b.math("MAXIMUM", b.vmath("DOT_PRODUCT", half, facet), 0.0),
-    )
-    g2 = b.math(
-        "DIVIDE",
-        1.0,
-        b.math(
-            "ADD",
-            b.math("ADD", _smith_lambda(b, cos_nv, alpha2), _smith_lambda(b, cos_nl, alpha2)),
-            1.0,
-        ),
-    )
-    tint = b.math("DIVIDE", b.math("MULTIPLY", g2, cos_vm), b.math("MULTIPLY", cos_nv, cos_hn))
-    weight = b.math("MULTIPLY", fresnel.outputs["Fac"], tint, clamp=True)
-    b.section()
-    glossy = b.node("ShaderNodeBsdfGlossy", distribution="BECKMANN")
-    glossy.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-    b.feed(glossy.inputs["Roughness"], b.math("SQRT", alpha_c))
-    b.feed(glossy.inputs["Normal"], facet)
-    mask = b.math(
-        "MULTIPLY", b.math("MULTIPLY", _facet_lobe(b, facet, half, alpha_c), keep), sunward
-    )
-    # the snow under a facet keeps what the facet does not reflect: (a - w) / (1 - w), so
-    # (1 - w) snow + w facet returns at most the albedo a (the facet's lobe reflects <= 1)
-    under = b.vmath(
-        "SCALE",
-        b.vmath("MAXIMUM", b.vmath("SUBTRACT", p["Snow Albedo"], vec(b, weight)), (0, 0, 0)),
-        scale=b.math("DIVIDE", 1.0, b.math("MAXIMUM", b.math("SUBTRACT", 1.0, weight), 1e-6)),
-    )
-    snow = _principled(b, p, normal, specular=0.0, albedo=under)
-    return mask, b.shader_mix(weight, snow, glossy.outputs[0])
-
-
-def _facet_normal(b: NodeBuilder, normal, crystal, alphas, alpha_c):
-    """The facet of a kept crystal: ``normal`` tilted towards the tangent direction of the
-    crystal's random unit vector by a GGX-distributed angle, tan theta = alpha_s sqrt(u / (1 -
-    u)), alpha_s^2 = alpha^2 + alpha_c,0^2 - alpha_c^2 (core.lod.facet_alphas); other crystals
-    lie flat."""
-    sphere, r_slope, keep, _sunward = crystal
-    alpha, alpha_c0 = alphas
-    b.section()
-    a2c = b.math("MULTIPLY", alpha_c, alpha_c)
-    alpha_s = b.math(
-        "SQRT",
-        b.math(
-            "MAXIMUM",
-            b.math(
-                "SUBTRACT",
-                b.math("MULTIPLY_ADD", alpha, alpha, b.math("MULTIPLY", alpha_c0, alpha_c0)),
-                a2c,
-            ),
-            0.0,
-        ),
-    )
-    along = b.vmath("SCALE", normal, scale=b.vmath("DOT_PRODUCT", sphere, normal))
-    tangent = b.vmath("NORMALIZE", b.vmath("SUBTRACT", sphere, along))
-    u = b.math("MINIMUM", r_slope, 0.999999)
-    tan_theta = b.math(
-        "MULTIPLY", alpha_s, b.math("SQRT", b.math("DIVIDE", u, b.math("SUBTRACT", 1.0, u)))
-    )
-    tilted = b.vmath("MULTIPLY_ADD", tangent, vec(b, tan_theta), normal)
-    return b.vmath("NORMALIZE", b.vlerp(normal, b.vmath("NORMALIZE", tilted), keep))
-
-
-def _facet_lobe(b: NodeBuilder, facet, half, alpha_c):
-    """D_c(H; m) / D_c(0) = exp((1 - 1/c^2) / alpha_c^2) / c^4, c = m.H: the facet's Beckmann
-    lobe at H relative to its peak (0 where m.H <= 0)."""
-    cos_mh = b.vmath("DOT_PRODUCT", facet, half)
-    c2 = b.math("MAXIMUM", b.square(cos_mh), 1e-6)
-    lobe = b.math(
-        "DIVIDE",
-        b.math(
-            "EXPONENT",
-            b.math(
-                "DIVIDE",
-                b.math("SUBTRACT", 1.0, b.math("DIVIDE", 1.0, c2)),
-                b.math("MULTIPLY", alpha_c, alpha_c),
-            ),
-        ),
-        b.math("MULTIPLY", c2, c2),
-        clamp=True,
-    )
-    return b.math("MULTIPLY", lobe, b.math("GREATER_THAN", cos_mh, 0.0))
 
 
 def _physical_prisms(b: NodeBuilder, p, randoms, frame: Frame, sphere, gates, cone):

@@ -1,0 +1,124 @@
+"""Sparkles as counts of sun-mirroring ice facets, pure numpy: the reference of the shader.
+
+A sparkle is the sun mirrored in one flat face of an ice grain. Its image is the facet (a
+point: at 2 m a 0.2 mm facet is a fifth of a pixel), its radiance is the ice's Fresnel times
+the sun's radiance spread over the facet's own lobe, and the number of sparkles in a pixel is a
+count over the facets in its footprint (Jakob et al. 2014, "Discrete stochastic microfacet
+models", ACM TOG 33(4); Zirr and Kaplanyan 2016, "Real-time rendering of procedural multiscale
+materials", I3D; Deliot and Belcour 2023, "Real-time rendering of glinty appearances using
+distributed binomial laws on anisotropic grids", HPG; Kemppinen et al. 2025, "Evaluating and
+sampling glinty NDFs in constant time", SIGGRAPH Asia).
+
+The model (all lengths in metres, angles in radians, unit vectors):
+
+- **Facets.** Each grain of optical radius r shows one flat face of area a_f = pi r^2 (our
+  choice: the grain's cross-section), so the surface holds 1 / a_f facets per m^2. Their
+  normals m follow the GGX distribution D of alpha = "Facet Roughness"^2 about the surface
+  normal N; each face is flat to within a Beckmann lobe of alpha_f = tan(theta_f) / sqrt(ln 2),
+  theta_f its half width at half maximum (the "Glint Angle": the facet's flatness).
+- **Cells.** Facets are counted in the cells of a cubic lattice of edge d_f 2^s in world metres,
+  d_f = sqrt(a_f): level s holds 4^s facet areas of a plane face-on, and on average
+  4^s / |n|_1 on a plane of unit normal n (the lattice's cells that a plane cuts per area, as
+  for the crystals of core.lod). The level follows the pixel's width w on the surface,
+  l = log2(w / d_f) - 1/2 (cells of 0.35 to 1.4 pixels), each coarse cell taking floor(l) or
+  floor(l) + 1 by its own random number against the fraction of l (core.lod.chosen_level):
+  a sparkle never spans more than a cell of about a pixel, and never blends two levels.
+- **Counts.** A facet mirrors the sun into the eye when its normal lies in its own lobe of the
+  half vector H: probability p = pi alpha_f^2 D(H.N) G2(V, L). The count in a cell of N facets
+  is Poisson with mean lambda = N p (the binomial of tiny p), drawn from the cell's random
+  number: the same cells sparkle for every sampling seed and every frame.
+- **Light.** The K facets of a cell cover the share c = K a_f (V.H) / (A_cell N.V) of the
+  cell's projected area; each reflects F(V.H) through its lobe about H, a closure that the
+  renderer lights (its shadows, the light's colour and strength): L = c F E / (4 pi alpha_f^2
+  V.H) for a sun of irradiance E narrower than the lobe. The mean over cells is the smooth
+  specular lobe F D G2 E / (4 N.V) at every level: the sparkles converge to it with distance,
+  and the spread of a pixel's sparkle light falls as 1 / sqrt(facets in its footprint).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import lod, physical
+
+#: Facet area per squared grain radius: one face the size of the grain's cross-section
+FACET_AREA_PER_R2 = np.pi
+#: l = log2(w / d_f) - LEVEL_BIAS: cells of 2^-1/2 to 2^1/2 pixel widths (floor and floor + 1)
+LEVEL_BIAS = 0.5
+#: lambda at and above which the count is drawn from its normal approximation (below it, the
+#: first two terms of the Poisson inverse CDF: P(K > 2) < 2 % there)
+NORMAL_FROM = 1.0
+
+
+def facet_edge(grain_radius) -> np.ndarray:
+    """Edge d_f = sqrt(a_f) (m) of a facet of a grain of optical radius ``grain_radius`` (m)."""
+    return np.sqrt(FACET_AREA_PER_R2) * np.asarray(grain_radius, dtype=np.float64)
+
+
+def level(width, edge) -> np.ndarray:
+    """Continuous level log2(w / d_f) - LEVEL_BIAS >= 0 for a pixel ``width`` (m) on the
+    surface and facets of ``edge`` d_f (m)."""
+    ratio = np.asarray(width, dtype=np.float64) / np.asarray(edge, dtype=np.float64)
+    return np.maximum(np.log2(np.maximum(ratio, 1e-30)) - LEVEL_BIAS, 0.0)
+
+
+def facets_per_cell(level, cuts) -> np.ndarray:
+    """Facets N = 4^s / |n|_1 in a cell of (integer) ``level`` s that a plane with lattice cuts
+    |n|_1 (1 to sqrt 3) passes through."""
+    return np.exp2(2.0 * np.asarray(level, dtype=np.float64)) / np.asarray(cuts)
+
+
+def mirror_probability(cos_hn, cos_nv, cos_nl, alpha, alpha_f) -> np.ndarray:
+    """p = pi alpha_f^2 D(H.N) G2: the chance that a facet's normal lies within its own lobe of
+    the half vector (the lobe's solid angle pi alpha_f^2 times the normals' density there)."""
+    d = physical.ggx_d(cos_hn, alpha)
+    return np.pi * alpha_f * alpha_f * d * physical.smith_g2(cos_nv, cos_nl, alpha)
+
+
+def logistic_normal(u) -> np.ndarray:
+    """A standard-normal-like deviate from a uniform ``u``: the logistic quantile
+    ln(u / (1 - u)) scaled to unit variance (sqrt 3 / pi), symmetric, no inverse erf."""
+    u = np.clip(np.asarray(u, dtype=np.float64), 1e-7, 1.0 - 1e-7)
+    return np.log(u / (1.0 - u)) * (np.sqrt(3.0) / np.pi)
+
+
+def poisson_count(mean, u) -> np.ndarray:
+    """A Poisson count of ``mean`` from one uniform ``u``: the inverse CDF's first terms
+    (u > e^-m, u > e^-m (1 + m)) below NORMAL_FROM, else max(0, floor(m + sqrt(m) z + 1/2))."""
+    m = np.asarray(mean, dtype=np.float64)
+    u = np.asarray(u, dtype=np.float64)
+    e = np.exp(-m)
+    small = (u > e).astype(np.float64) + (u > e * (1.0 + m))
+    large = np.maximum(np.floor(m + np.sqrt(m) * logistic_normal(u) + 0.5), 0.0)
+    return np.where(m < NORMAL_FROM, small, large)
+
+
+def coverage(count, level, cuts, cos_vh, cos_nv) -> np.ndarray:
+    """Share c = K a_f (V.H) / (A_cell N.V) of the cell's projected area that its K sun
+    facets cover: K |n|_1 4^-s (V.H) / (N.V)."""
+    return (
+        np.asarray(count)
+        * np.asarray(cuts)
+        * np.exp2(-2.0 * np.asarray(level, dtype=np.float64))
+        * np.asarray(cos_vh)
+        / np.maximum(np.asarray(cos_nv), 1e-3)
+    )
+
+
+def facet_radiance(cos_vh, alpha_f, n=physical.ICE_IOR, irradiance=1.0) -> np.ndarray:
+    """Radiance of one facet face-on to its mirror direction, over its whole lobe: F(V.H) E /
+    (4 pi alpha_f^2 V.H) (a Beckmann lobe's peak 1 / (pi alpha_f^2), G ~ 1) for a sun of
+    ``irradiance`` (W/m^2) narrower than the lobe."""
+    cos_vh = np.asarray(cos_vh, dtype=np.float64)
+    return physical.fresnel(cos_vh, n) * irradiance / (4.0 * np.pi * alpha_f * alpha_f * cos_vh)
+
+
+def sun_sparkle_alpha(glint_angle) -> np.ndarray:
+    """Beckmann alpha of a facet's own lobe: its flatness ``glint_angle`` (rad, half width at
+    half maximum; core.physical.facet_alpha)."""
+    return physical.facet_alpha(glint_angle)
+
+
+def chosen_level(width, edge, coarse_random) -> np.ndarray:
+    """The integer level a cell takes (core.lod.chosen_level of ``level``)."""
+    return lod.chosen_level(level(width, edge), coarse_random)
