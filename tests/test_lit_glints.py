@@ -22,13 +22,13 @@ from snow_addon import presets  # noqa: E402
 from snow_addon.blender import compat, drivers, shader  # noqa: E402
 from snow_addon.core import params  # noqa: E402
 
-#: Glitter that makes many single-pixel sparkles at 4 cm pixels: true-size crystals (no LOD),
-#: a wide facet lobe and a gain that makes each sparkle far brighter than the snow beside it.
+#: Glitter that makes many single-pixel sparkles at 4 cm pixels: grains of 5 mm (facets of
+#: 9 mm, a few per cell of the pixel's level: core.sparkle), facets flat to 10 degrees (many
+#: mirror a light) and a gain that makes each sparkle far brighter than the snow beside it.
 SPARKLY = {
+    "grain_radius": 5e-3,
     "glint_angle": math.radians(10.0),
     "glint_intensity": 30.0,
-    "crystal_density": 5000.0,
-    "crystal_lod": 0.0,
     "relief_strength": 0.0,
     "prism_share": 0.0,
     "k_ss": 0.0,
@@ -141,7 +141,11 @@ def test_no_sparkles_in_a_boxs_cast_shadow(blank):
 
 def test_thesis_glints_do_sparkle_in_the_shadow(blank):
     """The same scene with the Thesis glints: the shadow test above can fail."""
-    thesis = {**SPARKLY, "thesis_glints": 1.0, "half_vector_rule": 1.0, "glint_intensity": 60}
+    thesis = {
+        **SPARKLY,
+        **{"thesis_glints": 1.0, "half_vector_rule": 1.0, "glint_intensity": 60},
+        **{"crystal_density": 5000.0, "crystal_lod": 0.0},  # the thesis's crystals
+    }
     mat, _ = _sun_glints(blank, values=thesis, box=True)
     ratio, count = _shadow_ratio(*_glints(blank, mat))
     print(f"thesis: {count} sparkles in the sun, shadow/sun {ratio:.4f}")

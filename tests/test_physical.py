@@ -182,21 +182,16 @@ def test_switching_the_mode_is_a_mix_not_a_relink(blank):
     assert len(principled) == 2 and all(n.subsurface_method == "BURLEY" for n in principled)
 
 
-def test_physical_snow_is_lambertian_snow_under_fresnel_facets(blank):
-    """Flat snow, no crystal tilted: radiance = (albedo - F G2) E cos / pi (Burley keeps the
-    albedo; the facets take w = F(V.H) G2 of the light, H the sun's half vector, and reflect
-    it away from this camera; the snow under them returns (albedo - w) / (1 - w), so that
-    snow and facets together return at most the albedo)."""
+def test_physical_snow_without_facets_is_lambertian_snow(blank):
+    """Flat snow with "Crystal Share" 0 (no facet can sparkle): radiance = albedo E cos / pi
+    (Burley keeps the albedo; no facet takes a share of the light, core.sparkle)."""
     from render_helpers import render
 
     albedo = (0.9, 0.6, 0.3)
-    flat = {"snow_albedo": albedo, "crystal_share": 0.0, "prism_share": 0.0, "crystal_lod": 0.0}
-    _, v, light = _scene(blank, flat)  # no merged crystals: their wider lobes would reach V
+    flat = {"snow_albedo": albedo, "crystal_share": 0.0, "prism_share": 0.0}
+    _, _v, light = _scene(blank, flat)
     got = render(blank, size=(16, 16), samples=16)[..., :3].reshape(-1, 3).mean(axis=0)
-    alpha = params.BY_KEY["facet_roughness"].default ** 2
-    half = (v + light) / np.linalg.norm(v + light)
-    facets = physical.fresnel(v @ half, physical.ICE_IOR) * physical.smith_g2(v[2], light[2], alpha)
-    want = (np.array(albedo) - facets) * light[2] / math.pi
+    want = np.array(albedo) * light[2] / math.pi
     assert got == pytest.approx(want, rel=0.02)
 
 

@@ -1072,10 +1072,12 @@ def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
     )
     b.section()
     first = b.math("EXPONENT", b.math("MULTIPLY", mean, -1.0))
+    second = b.math("MULTIPLY_ADD", first, mean, first)  # e^-m (1 + m)
+    third = b.math("MULTIPLY_ADD", b.math("MULTIPLY", first, 0.5), b.square(mean), second)
     small = b.math(
         "ADD",
-        b.math("GREATER_THAN", u, first),
-        b.math("GREATER_THAN", u, b.math("MULTIPLY_ADD", first, mean, first)),
+        b.math("ADD", b.math("GREATER_THAN", u, first), b.math("GREATER_THAN", u, second)),
+        b.math("GREATER_THAN", u, third),
     )
     logistic = b.math(  # ln(u / (1 - u)) sqrt 3 / pi: a unit-variance symmetric deviate
         "MULTIPLY",

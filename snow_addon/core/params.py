@@ -174,8 +174,10 @@ PARAMS: tuple[Param, ...] = (
         _DEG(2.0),
         _DEG(0.05),
         _DEG(20.0),
-        (_DEG(0.5), _DEG(8.0)),
-        "Half-angle of the cone a crystal's facet must be within",
+        (_DEG(0.1), _DEG(8.0)),
+        "Flatness of an ice facet: the half width of its mirror lobe, degrees (the sun's own "
+        "disc widens it further; flatter facets give fewer, brighter sparkles). Thesis "
+        "glints: the half-angle of the cone a crystal's facet must be within",
         "ANGLE",
     ),
     _f(
@@ -198,7 +200,8 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1e7,
         (100.0, 2e5),
-        "Crystals per square metre of surface (independent of mesh resolution)",
+        "Thesis glints only: crystals per square metre of surface (sparkles count the "
+        "facets of the grains, one per grain of Grain Radius)",
     ),
     _f(
         "crystal_lod",
@@ -208,7 +211,8 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         16.0,
         (0.0, 4.0),
-        "Smallest crystal on screen, in pixels: farther crystals merge into larger ones with "
+        "Thesis glints only. Smallest crystal on screen, in pixels: farther crystals merge "
+        "into larger ones with "
         "the same sparkles per m^2 and energy, so distant snow neither flickers nor loses its "
         "glitter (0: true size always)",
     ),
@@ -220,7 +224,7 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "Share of crystals that can sparkle at all",
+        "Share of the ice facets that can sparkle at all (0 to 1)",
         "FACTOR",
     ),
     _f(

@@ -45,8 +45,9 @@ from . import lod, physical
 FACET_AREA_PER_R2 = np.pi
 #: l = log2(w / d_f) - LEVEL_BIAS: cells of 2^-1/2 to 2^1/2 pixel widths (floor and floor + 1)
 LEVEL_BIAS = 0.5
-#: lambda at and above which the count is drawn from its normal approximation (below it, the
-#: first two terms of the Poisson inverse CDF: P(K > 2) < 2 % there)
+#: lambda above which the count is drawn from its normal approximation (mean +7 % at 1, +3 %
+#: at 2, +0.7 % at 4: the clamp at 0); below it, the first three terms of the Poisson inverse
+#: CDF (mean -0.4 % at 0.5, -2.3 % just below 1: the counts above 3 are lost)
 NORMAL_FROM = 1.0
 
 
@@ -84,13 +85,13 @@ def logistic_normal(u) -> np.ndarray:
 
 def poisson_count(mean, u) -> np.ndarray:
     """A Poisson count of ``mean`` from one uniform ``u``: the inverse CDF's first terms
-    (u > e^-m, u > e^-m (1 + m)) below NORMAL_FROM, else max(0, floor(m + sqrt(m) z + 1/2))."""
+    [u > P(K <= j)] for j = 0, 1, 2 up to NORMAL_FROM, else max(0, floor(m + sqrt(m) z + 1/2))."""
     m = np.asarray(mean, dtype=np.float64)
     u = np.asarray(u, dtype=np.float64)
     e = np.exp(-m)
-    small = (u > e).astype(np.float64) + (u > e * (1.0 + m))
+    small = (u > e).astype(np.float64) + (u > e * (1.0 + m)) + (u > e * (1.0 + m + m * m / 2))
     large = np.maximum(np.floor(m + np.sqrt(m) * logistic_normal(u) + 0.5), 0.0)
-    return np.where(m < NORMAL_FROM, small, large)
+    return np.where(m > NORMAL_FROM, large, small)
 
 
 def coverage(count, level, cuts, cos_vh, cos_nv) -> np.ndarray:
