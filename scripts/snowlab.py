@@ -121,6 +121,15 @@ def look_at(scene, location, target, lens=50.0, ortho_scale=None):
     return cam
 
 
+def crop_view(scene, distance, size, zenith_deg=60.0, lens=50.0, full_width=1920):
+    """The camera ``distance`` m from the origin at ``zenith_deg`` from straight down, looking
+    at it from -Y: the middle ``size`` pixels of a ``full_width`` frame of a ``lens`` mm lens
+    (the same pixel on the ground: a lens of lens x full_width / size for the crop)."""
+    zenith = math.radians(zenith_deg)
+    eye = distance * np.array((0.0, -math.sin(zenith), math.cos(zenith)))
+    return look_at(scene, eye, (0.0, 0.0, 0.0), lens=lens * full_width / size)
+
+
 def render(scene, size, samples, seed=0, point_sampled=False) -> np.ndarray:
     """Render with Cycles on the CPU; (h, w, 4) float32 linear radiance, row 0 at the top.
 

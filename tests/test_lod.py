@@ -1,5 +1,5 @@
-"""The crystal level of detail in Blender: the camera drivers, the shader's level against
-core.lod per pixel, sparkles per m^2 from d to 8 d, and the glint energy of merged crystals."""
+"""The crystal level of detail of the Thesis glints in Blender: the camera drivers, the
+shader's level against core.lod per pixel, and sparkles per m^2 from d to 8 d."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ import snowlab  # noqa: E402
 
 from scripts.bench import glints as bench_glints  # noqa: E402
 from snow_addon.blender import drivers, shader  # noqa: E402
-from snow_addon.core import lod, params, physical  # noqa: E402
+from snow_addon.core import lod, params  # noqa: E402
 
 
 def params_default(key):
@@ -93,21 +93,18 @@ def test_grazing_views_keep_the_glint_cone_above_the_horizon(blank):
     assert widened.mean() > 0.5 and not widened.all()
 
 
-@pytest.mark.parametrize("mode", ["empirical", "physical"])
-def test_sparkles_per_square_metre_stay_from_d_to_8d(blank, mode):
-    """Crystals of 2.5 pixels at d (4 x 4 frames) and 0.31 pixels at 8 d (the middle quarter
-    of one frame): the same sparkling crystals per m^2 with the level of detail (within 15 %:
-    the +-10 % of the metric and the counting noise), a tenth without it."""
+def test_thesis_sparkles_per_square_metre_stay_from_d_to_8d(blank):
+    """The Thesis glints' crystals of 2.5 pixels at d (4 x 4 frames) and 0.31 pixels at 8 d
+    (the middle quarter of one frame): the same sparkling crystals per m^2 with the level of
+    detail (within 15 %: the +-10 % of the metric and the counting noise), a tenth without
+    it. (The other looks' sparkles count facets per cell instead: tests/test_sparkles.py.)"""
     size, tiles, d = 320, 4, 2.0
-    density = 1e5 if mode == "physical" else 60000.0
+    density = 60000.0
     pixel = density**-0.5 / 2.5
     lens = 36.0 * d / (size * pixel)
-    settings = bench_glints.GLINT_ONLY if mode == "physical" else bench_glints.EMPIRICAL_GLINTS
-    glint = 2.0 if mode == "physical" else 6.0
+    thesis = {**bench_glints.EMPIRICAL_GLINTS, "thesis_glints": 1.0, "glint_intensity": 60.0}
     _, mat = snowlab.plane(blank, 10 * size * pixel)
-    shader.set_params(
-        mat, {**settings, "crystal_density": density, "glint_angle": math.radians(glint)}
-    )
+    shader.set_params(mat, {**thesis, "crystal_density": density, "glint_angle": math.radians(6)})
     snowlab.sun(blank, snowlab.direction(*bench_glints.SUN), materials=[mat])
     snowlab.uniform_world(blank, strength=0.0)
     near = bench_glints.near_sparkles(blank, mat, size, tiles, d, lens)
@@ -118,18 +115,3 @@ def test_sparkles_per_square_metre_stay_from_d_to_8d(blank, mode):
     assert len(near) > 300
     assert far[1.0] / len(near) == pytest.approx(1.0, abs=0.15)
     assert far[0.0] / len(near) < 0.3
-
-
-def test_merged_crystals_keep_the_smooth_lobe_energy(blank):
-    """Physical glints of 0.5 mm crystals seen through 8 mm pixels (merged to level 2): the
-    mean radiance is the smooth GGX lobe of core.physical within 5 %."""
-    _, mat = snowlab.plane(blank, 4.0)
-    shader.set_params(mat, {**bench_glints.GLINT_ONLY, "crystal_density": 4e6})
-    view, light = snowlab.direction(60.0, 180.0), snowlab.direction(40.0, 0.0)
-    snowlab.sun(blank, light, materials=[mat])
-    snowlab.uniform_world(blank, strength=0.0)
-    snowlab.look_at(blank, 5.0 * view, (0.0, 0.0, 0.0), ortho_scale=1.0)
-    assert snowlab.debug(blank, mat, "level", (128, 128))[..., 0].min() == 2.0
-    glints = snowlab.render(blank, (128, 128), 64)[..., 0]
-    smooth = float(physical.specular_radiance((0, 0, 1), view, light, 0.9))
-    assert glints.mean() == pytest.approx(smooth, rel=0.05)

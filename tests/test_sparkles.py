@@ -1,0 +1,127 @@
+"""Sparkles in Cycles (issue 30): points of sunlight as bright as the sun's mirror image in a
+facet, stable with the sampling seed, converging to the smooth lobe with distance.
+
+Scenes: a flat snow plane with a preset's shading, a 0.53 degree sun, black world; the middle
+of a 1920-pixel 50 mm frame (snowlab.crop_view). "Glints" are the image minus the same image
+with "Glint Intensity" 0 (same seed), "snow" that second image.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "scripts"))
+
+import snowlab  # noqa: E402
+from scipy import ndimage  # noqa: E402
+
+from snow_addon import presets  # noqa: E402
+from snow_addon.blender import shader  # noqa: E402
+from snow_addon.core import params, physical  # noqa: E402
+
+SIZE = 256  # pixels of the crop
+
+
+def _photo(scene, distance, sun=(30.0, 90.0), preset="default", values=None):
+    """The default look on a 400 m plane seen from ``distance`` m; sun (elevation, azimuth
+    from the camera's view direction +Y: 90 from the side, 0 ahead)."""
+    _, mat = snowlab.plane(scene, 400.0)
+    shader.set_params(
+        mat, {**params.defaults(), **presets.load_preset(preset)["shading"], **(values or {})}
+    )
+    snowlab.sun(scene, snowlab.direction(*sun), materials=[mat])
+    snowlab.uniform_world(scene, strength=0.0)
+    snowlab.crop_view(scene, distance, SIZE)
+    return mat
+
+
+def _glints(scene, mat, samples=16, seed=0):
+    """(glint light, snow), summed over RGB."""
+    image = snowlab.render(scene, (SIZE, SIZE), samples, seed=seed)[..., :3].sum(-1)
+    gain = shader.get_params(mat)["glint_intensity"]
+    shader.set_params(mat, {"glint_intensity": 0.0})
+    snow = snowlab.render(scene, (SIZE, SIZE), samples, seed=seed)[..., :3].sum(-1)
+    shader.set_params(mat, {"glint_intensity": gain})
+    return image - snow, snow
+
+
+def _ground_area(distance, zenith_deg=60.0):
+    """m^2 of flat ground in the crop: (d w / f)^2 / cos(zenith), w the crop's sensor width."""
+    side = distance * 36.0 * SIZE / 1920 / 50.0
+    return side * side / math.cos(math.radians(zenith_deg))
+
+
+def test_sparkles_at_two_metres_are_bright_points(blank):
+    """Side sun 30 degrees up, 2 m: at least 10 sparkles per m^2 at 10 x the snow or more,
+    each a point: the pixels above the snow's own light form spots of at most 3 x 3 pixels
+    (the facet, under a pixel, spread by the 1.5 px pixel filter), never a cell's block."""
+    mat = _photo(blank, 2.0)
+    glint, snow = _glints(blank, mat)
+    level = np.median(snow)
+    spots, count = ndimage.label(glint > level)
+    boxes = ndimage.find_objects(spots)
+    peaks = ndimage.maximum(glint, spots, range(1, count + 1)) if count else np.zeros(0)
+    bright = int((np.asarray(peaks) >= 9.0 * level).sum())  # glint + snow >= 10 x snow
+    per_m2 = bright / _ground_area(2.0)
+    sides = np.array([max(b[0].stop - b[0].start, b[1].stop - b[1].start) for b in boxes])
+    print(f"2 m: {count} spots, {bright} at >= 10x ({per_m2:.0f}/m^2), sides {np.bincount(sides)}")
+    assert per_m2 >= 10.0
+    assert np.all(sides <= 3)
+
+
+def test_the_same_sparkles_for_two_sampling_seeds(blank):
+    """8 m, side sun: every sparkle of one seed (a spot of glint above the snow's light that
+    peaks at twice it or more) is at the same pixels in the other (its glint there above half
+    the snow's light): the counts are the cells', not the samples'. (Pixel by pixel the two
+    share 70 % at 16 samples: the sampling of a facet under a pixel is the renderer's noise.)"""
+    mat = _photo(blank, 8.0)
+    images = [_glints(blank, mat, seed=seed) for seed in (0, 7)]
+    level = np.median(images[0][1])
+    for (glint, _), (other, _) in ((images[0], images[1]), (images[1], images[0])):
+        spots, count = ndimage.label(glint > level)
+        peaks = np.asarray(ndimage.maximum(glint, spots, range(1, count + 1)))
+        sparkles = np.nonzero(peaks >= 2.0 * level)[0] + 1
+        found = [(other[spots == k] > 0.5 * level).any() for k in sparkles]
+        print(f"seeds: {len(sparkles)} sparkles, {np.mean(found):.3f} found again")
+        assert len(sparkles) >= 30
+        assert np.mean(found) >= 0.95
+
+
+#: Physical mode, black snow, no prisms: the image is the sparkle facets' light alone
+FACETS_ONLY = {
+    "physical_mode": 1.0,
+    "snow_albedo": (0.0, 0.0, 0.0),
+    "prism_share": 0.0,
+    "relief_strength": 0.0,
+    "glint_angle": math.radians(2.0),  # more facets mirror the sun: more of them to count
+}
+
+
+def test_sparkles_converge_to_the_smooth_lobe_with_distance(blank):
+    """Pixels of 1 mm and of 16 mm on the ground (2 m and 32 m through the 1920 px 50 mm
+    frame): the mean sparkle light of both is the smooth GGX lobe of core.physical within
+    10 %, and the spread across pixels falls by at least 4 (the count's 1/sqrt: 1/16)."""
+    view, light = snowlab.direction(30.0, 180.0), snowlab.direction(35.0, 60.0)
+    _, mat = snowlab.plane(blank, 400.0)
+    shader.set_params(mat, {**params.defaults(), **FACETS_ONLY})
+    snowlab.sun(blank, light, materials=[mat])
+    snowlab.uniform_world(blank, strength=0.0)
+    smooth = float(physical.specular_radiance((0, 0, 1), view, light, 0.9))
+    means, spreads = [], []
+    for width in (0.001, 0.016):
+        scale = width * SIZE
+        snowlab.look_at(blank, 10.0 * view, (0.0, 0.0, 0.0), ortho_scale=scale)
+        image = snowlab.render(blank, (SIZE, SIZE), 16)[..., 0]
+        means.append(image.mean())
+        spreads.append(image.std() / image.mean())
+    print(f"smooth {smooth:.4f}: means {np.round(means, 4)}, spread {np.round(spreads, 3)}")
+    assert means[0] == pytest.approx(smooth, rel=0.1)
+    assert means[1] == pytest.approx(smooth, rel=0.1)
+    assert spreads[1] <= 0.25 * spreads[0]
