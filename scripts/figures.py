@@ -369,7 +369,7 @@ def product_render(q: Quality, out: str) -> list[str]:
     ]
     for args in runs:
         _cli_render(cli, args)
-    return [hero, demo, crystal_lod(q, out, runs[0]), glint_shadow(q, out)]
+    return [hero, demo, glint_shadow(q, out), sparkle_distance(q, out)]
 
 
 def _cli_render(cli, args) -> None:
@@ -378,35 +378,17 @@ def _cli_render(cli, args) -> None:
         raise RuntimeError(f"render.py {' '.join(args)} exited with {code}")
 
 
-def crystal_lod(q: Quality, out: str, hero_args: list[str]) -> str:
-    """The hero shot without bloom, with the crystal level of detail (core.lod) and without:
-    whole frames, and the far snow enlarged 3x (nearest pixels) where it matters."""
-    import matplotlib.image  # the Agg backend: make() chose it
-    import matplotlib.pyplot as plt
-    import render as cli
+def sparkle_distance(q: Quality, out: str) -> str:
+    """The default look's sparkles from 1 m to 64 m, side sun and sun ahead
+    (scripts/sparkle_figures.py); starts a new file."""
+    import sparkle_figures
 
-    images = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for label, lod in (("Crystal LOD 1 (default)", 1), ("Crystal LOD 0 (true size)", 0)):
-            path = os.path.join(tmp, f"lod{lod}.png")
-            args = [*hero_args, "--bloom", "off", "--set", f"crystal_lod={lod}"]
-            _cli_render(cli, ["--output", path, *args[2:]])
-            images[label] = matplotlib.image.imread(path)
-    h, w = next(iter(images.values())).shape[:2]
-    far = (slice(int(0.44 * h), int(0.62 * h)), slice(int(0.35 * w), int(0.65 * w)))
-    fig, axes = plt.subplots(2, 2, figsize=(12, 6.4), constrained_layout=True)
-    for column, (label, img) in enumerate(images.items()):
-        axes[0, column].imshow(img)
-        axes[0, column].set_title(label, fontsize=10)
-        axes[1, column].imshow(img[far], interpolation="nearest")
-        axes[1, column].set_title("the far snow, 3x", fontsize=10)
-    for ax in axes.flat:
-        ax.axis("off")
-    fig.suptitle(
-        "Distant crystals merged to at least a pixel (same sparkles per m^2, same energy)\n"
-        "or at their true size, smaller than a pixel (point samples miss most of them)"
+    rows = (
+        sparkle_figures.tiles(32, 2, (2.0, 16.0)) if q is QUICK else sparkle_figures.tiles(128, 16)
     )
-    return _save(fig, out, "crystal_lod.png", q)
+    path = os.path.join(out, "sparkle_distance.png")
+    sparkle_figures.figure(rows, path)
+    return path
 
 
 def glint_shadow(q: Quality, out: str) -> str:

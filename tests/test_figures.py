@@ -13,7 +13,6 @@ image = pytest.importorskip("matplotlib.image")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXPECTED = {
-    "crystal_lod.png",
     "demo.png",
     "fig04_bloom.png",
     "fig16_curvature.png",
@@ -26,6 +25,7 @@ EXPECTED = {
     "fig22_curvature_histogram.png",
     "fig23_epsilon.png",
     "glint_shadow.png",
+    "sparkle_distance.png",
 }
 
 
