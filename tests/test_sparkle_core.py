@@ -10,40 +10,51 @@ from scipy import stats
 
 from snow_addon.core import physical, sparkle
 
-#: u on a fine midpoint grid of [0, 1): the counts' distribution is read off exactly
-U = (np.arange(1_000_000) + 0.5) / 1_000_000
-
 
 def test_facet_edge_of_a_grain():
     """r = 0.2 mm: a_f = pi r^2 = 1.2566e-7 m^2, d_f = sqrt(a_f) = 0.35449 mm."""
     assert float(sparkle.facet_edge(0.2e-3)) == pytest.approx(0.35449e-3, rel=1e-4)
 
 
+#: Two uniforms: a midpoint grid of [0, 1) (laws read off exactly) and the same grid in a
+#: fixed random order (independent of the first)
+U1 = (np.arange(1_000_000) + 0.5) / 1_000_000
+U2 = np.random.default_rng(0).permutation(U1)
+
+
 @pytest.mark.parametrize("mean", [0.003, 0.2, 0.6, 0.95])
-def test_small_counts_follow_the_poisson_law(mean):
-    """Below NORMAL_FROM the count is the Poisson inverse CDF for K <= 2 (scipy's pmf) and
-    gathers the rest at 3, so P(K >= 3) is the Poisson tail."""
-    k = sparkle.poisson_count(mean, U)
-    for j in range(3):
-        assert (k == j).mean() == pytest.approx(stats.poisson.pmf(j, mean), abs=2e-6)
-    assert (k >= 3).mean() == pytest.approx(stats.poisson.sf(2, mean), abs=2e-6)
-    assert k.max() <= 3
+def test_rare_counts_are_the_bernoulli_law_of_rare_facets(mean):
+    """Below a mean of 1, K = floor(m + u1): 1 with probability m, else 0 (by hand:
+    P(floor(m + U) = 1) = P(U >= 1 - m) = m). The Poisson law it stands for has the same mean,
+    P(K >= 1) = 1 - e^-m (scipy), within m / 2 of it."""
+    k = sparkle.count(mean, U1, U2)
+    assert set(np.unique(k)) <= {0.0, 1.0}
+    assert (k == 1).mean() == pytest.approx(mean, abs=1e-3)
+    assert abs((k >= 1).mean() - stats.poisson.sf(0, mean)) <= mean * mean / 2 + 1e-3
 
 
-@pytest.mark.parametrize("mean", [4.0, 30.0, 300.0])
-def test_large_counts_have_the_poisson_mean_and_variance(mean):
-    """Above NORMAL_FROM: mean within 1 % (the clamp at 0 adds 0.7 % at 4), variance within
-    6 % (the logistic deviate has unit variance: sqrt 3 / pi scales ln(u / (1 - u)))."""
-    k = sparkle.poisson_count(mean, U)
-    assert k.mean() == pytest.approx(mean, rel=0.01)
-    assert k.var() == pytest.approx(mean, rel=0.06)
+@pytest.mark.parametrize("mean", [1.0, 1.7, 4.0, 30.0, 300.0])
+def test_many_facets_count_with_the_poisson_mean_and_nearly_its_spread(mean):
+    """Above 1: mean m exactly (E floor(x + U) = x for any x; the spread has mean 0); variance
+    m - 1 (the uniform spread of width sqrt(12 (m - 1))) plus the rounding's, which lies in
+    [0, 1/4]: within 1 of the Poisson's m (scipy); never a negative count."""
+    k = sparkle.count(mean, U1, U2)
+    assert k.mean() == pytest.approx(mean, rel=2e-3)
+    assert mean - 1.0 - 0.01 * mean <= k.var() <= mean - 0.75 + 0.01 * mean
+    assert abs(k.var() - stats.poisson.var(mean)) <= 1.0 + 0.01 * mean
+    assert k.min() >= 0.0
 
 
-def test_logistic_deviate_is_symmetric_with_unit_variance():
-    """Var of the logistic law of scale s is s^2 pi^2 / 3: s = sqrt 3 / pi gives 1."""
-    z = sparkle.logistic_normal(U)
-    assert abs(z.mean()) < 1e-9
-    assert z.var() == pytest.approx(1.0, rel=1e-3)
+def test_lamp_facets_tilt_by_about_alpha():
+    """N + alpha (2 u - 1), u uniform in the cube: the tangent offset has RMS alpha sqrt(2 / 3)
+    (each axis uniform on [-alpha, alpha]: variance alpha^2 / 3), so tan of the tilt ~ 0.65
+    alpha for alpha = 0.1, and every facet faces up for alpha < 1."""
+    rng = np.random.default_rng(1)
+    m = sparkle.lamp_facet((0.0, 0.0, 1.0), rng.random((200_000, 3)), 0.1)
+    tangent = np.hypot(m[:, 0], m[:, 1]) / m[:, 2]
+    rms = math.sqrt(np.mean(tangent**2))
+    assert rms == pytest.approx(0.1 * math.sqrt(2.0 / 3.0), rel=0.03)
+    assert m[:, 2].min() > 0
 
 
 def test_cells_are_about_a_pixel():
@@ -73,7 +84,7 @@ def test_mean_sparkle_light_is_the_smooth_ggx_lobe(level, view, light):
     alpha, alpha_f = roughness**2, float(sparkle.sun_sparkle_alpha(glint_angle))
     p = sparkle.mirror_probability(half[2], view[2], light[2], alpha, alpha_f)
     mean = sparkle.facets_per_cell(level, cuts) * p
-    count = sparkle.poisson_count(mean, U)
+    count = sparkle.count(mean, U1, U2)
     share = sparkle.coverage(count, level, cuts, view @ half, view[2])
     light_out = (share * sparkle.facet_radiance(view @ half, alpha_f)).mean()
     smooth = float(physical.specular_radiance(normal, view, light, roughness))

@@ -946,14 +946,14 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
     """Sparkles as counts of sun-mirroring ice facets (core.sparkle), and the lamps' glints.
 
     The cell of the pixel's level (cells of about a pixel, core.sparkle.level) draws K, its
-    count of facets that mirror the bound sun (Poisson of mean N p); where K > 0 the closure's
-    normal is H and its weight the facets' share of the cell times F(V.H) ("Glint Intensity"
-    = gain): the renderer lights that facet lobe with the sun's own strength, colour and
-    shadow. Where K = 0 the cell shows one facet m of the GGX tilts (the lamps', spots' and
-    sky's glints, as the lit glints were: weight gain F(V.m), 0 where its mirror direction of V
-    leaves below the surface or where m would mirror the bound sun, which the count has
-    counted). The facet lobe is never widened: a distant sparkle is a dim point, not a patch.
-    ``normal``: the shading normal (unit).
+    count of facets that mirror the bound sun (core.sparkle.count, mean N p); where K > 0 the
+    closure's normal is H and its weight the facets' share of the cell times F(V.H) ("Glint
+    Intensity" = gain): the renderer lights that facet lobe with the sun's own strength,
+    colour and shadow. Where K = 0 the cell shows one tilted facet m (core.sparkle.lamp_facet:
+    the lamps', spots' and sky's glints, as the lit glints were: weight gain F(V.m), 0 where
+    its mirror direction of V leaves below the surface or where m would mirror the bound sun,
+    which the count has counted). The facet lobe is never widened: a distant sparkle is a
+    dim point, not a patch. ``normal``: the shading normal (unit).
     """
     b.section()
     edge = b.math("MULTIPLY", p["Grain Radius"], math.sqrt(sparkle.FACET_AREA_PER_R2))
@@ -979,37 +979,44 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
         base,
         b.math("LESS_THAN", coin.outputs["Value"], b.math("SUBTRACT", continuous, base)),
     )
-    shrink = b.math("POWER", 0.5, level)
     cell = b.vmath(
         "MULTIPLY_ADD",
         vec(b, level),
         (0.0, 0.0, LEVEL_OFFSET),
-        b.vmath("FLOOR", b.vmath("SCALE", lattice, scale=shrink)),
+        b.vmath("FLOOR", b.vmath("SCALE", lattice, scale=b.math("POWER", 0.5, level))),
     )
     noise = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")
     b.feed(noise.inputs["Vector"], cell)
     noise.inputs["W"].default_value = SPARKLE_W
     rnd = b.node("ShaderNodeSeparateColor")
     b.feed(rnd.inputs["Color"], noise.outputs["Color"])
-    u1, u2, u3 = rnd.outputs
-    cuts = _lattice_cuts(b, frame)
-    count = _sun_count(b, p, frame, normal, (u1, shrink, cuts))
+    u1, u2, _u3 = rnd.outputs
+    # 1 / N = |n|_1 4^-s: the cell's share of one facet (core.sparkle.facets_per_cell)
+    per_facet = b.math("MULTIPLY", _lattice_cuts(b, frame), b.math("POWER", 0.25, level))
+    cos_nv = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", normal, frame.view), 1e-3)
+    count = _sun_count(b, p, frame, (normal, cos_nv), (u1, u2, per_facet))
     sun_hit = b.math("GREATER_THAN", count, 0.5)
     gain = b.math("MULTIPLY", p["Glint Intensity"], b.math("SUBTRACT", 1.0, p["Thesis Glints"]))
     b.section()
-    cos_vh = b.vmath("DOT_PRODUCT", frame.view, frame.half)
-    cos_nv = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", normal, frame.view), 1e-3)
     share = b.math(  # K |n|_1 4^-s (V.H) / (N.V): the K facets' share of the cell
         "MULTIPLY",
-        b.math("MULTIPLY", count, b.math("MULTIPLY", cuts, b.math("MULTIPLY", shrink, shrink))),
-        b.math("DIVIDE", cos_vh, cos_nv),
+        b.math("MULTIPLY", count, per_facet),
+        b.math("DIVIDE", b.vmath("DOT_PRODUCT", frame.view, frame.half), cos_nv),
     )
     sun_fresnel = b.node("ShaderNodeFresnel")
     b.feed(sun_fresnel.inputs["IOR"], p["Ice IOR"])
     b.feed(sun_fresnel.inputs["Normal"], frame.half)
     sun_weight = b.math("MULTIPLY", b.math("MULTIPLY", share, sun_fresnel.outputs["Fac"]), gain)
-    lamp_facet = _lamp_facet(b, p, normal, (u1, u2, u3))
-    lamp_weight = _lamp_weight(b, p, frame, normal, lamp_facet, gain)
+    lamp_facet = b.vmath(  # core.sparkle.lamp_facet: N + alpha (2 u - 1), normalised
+        "NORMALIZE",
+        b.vmath(
+            "MULTIPLY_ADD",
+            b.vmath("MULTIPLY_ADD", noise.outputs["Color"], (2.0, 2.0, 2.0), (-1.0, -1.0, -1.0)),
+            vec(b, b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])),
+            normal,
+        ),
+    )
+    lamp_weight = _lamp_weight(b, p, frame, (normal, cos_nv), lamp_facet, gain)
     b.section()
     weight = b.math("MINIMUM", b.lerp(lamp_weight, sun_weight, sun_hit), 1.0)
     return Sparkles(
@@ -1028,16 +1035,16 @@ def _lattice_cuts(b: NodeBuilder, frame: Frame):
 
 
 def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
-    """K, the cell's count of facets that mirror the bound sun: Poisson of mean lambda =
-    (4^s / |n|_1) pi alpha_f^2 D(H.N) G2 x "Crystal Share" (core.sparkle.poisson_count), drawn
-    from the cell's random ``u``; ``cell`` is (u, 2^-s, |n|_1). 0 where the sun is below."""
-    u, shrink, cuts = cell
+    """K, the cell's count of facets that mirror the bound sun (core.sparkle.count) of mean
+    lambda = N pi alpha_f^2 D(H.N) G2 x "Crystal Share", 0 where the sun is below; ``normal``
+    is (N, N.V), ``cell`` (u1, u2, 1 / N)."""
+    normal, cos_nv = normal
+    u1, u2, per_facet = cell
     b.section()
     alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
     alpha2 = b.math("MULTIPLY", alpha, alpha)
     alpha_f = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
     cos_hn = b.vmath("DOT_PRODUCT", frame.half, normal)
-    cos_nv = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", normal, frame.view), 1e-3)
     cos_nl = b.vmath("DOT_PRODUCT", normal, frame.light)
     ggx = b.math(  # alpha^2 / (pi (1 + (alpha^2 - 1) c^2)^2), the constants folded
         "DIVIDE",
@@ -1057,73 +1064,32 @@ def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
             1.0,
         ),
     )
-    per_facet = b.math(  # pi alpha_f^2 x share: constants, folded
+    lobe = b.math(  # pi alpha_f^2 x share: constants, folded
         "MULTIPLY", b.math("MULTIPLY", math.pi, b.square(alpha_f)), p["Crystal Share"]
     )
-    lit = b.math(
-        "MULTIPLY",
-        b.math("GREATER_THAN", cos_nl, 0.0),
-        b.math("GREATER_THAN", cos_hn, 0.0),
+    lit = b.math(  # the sun above the surface and H above it (D needs H.N > 0)
+        "MULTIPLY", b.math("GREATER_THAN", cos_nl, 0.0), b.math("GREATER_THAN", cos_hn, 0.0)
     )
     mean = b.math(
-        "MULTIPLY",
-        b.math("MULTIPLY", b.math("MULTIPLY", ggx, g2), per_facet),
-        b.math("DIVIDE", lit, b.math("MULTIPLY", b.math("MULTIPLY", shrink, shrink), cuts)),
+        "DIVIDE",
+        b.math("MULTIPLY", b.math("MULTIPLY", ggx, g2), b.math("MULTIPLY", lobe, lit)),
+        per_facet,
     )
     b.section()
-    first = b.math("EXPONENT", b.math("MULTIPLY", mean, -1.0))
-    second = b.math("MULTIPLY_ADD", first, mean, first)  # e^-m (1 + m)
-    third = b.math("MULTIPLY_ADD", b.math("MULTIPLY", first, 0.5), b.square(mean), second)
-    small = b.math(
-        "ADD",
-        b.math("ADD", b.math("GREATER_THAN", u, first), b.math("GREATER_THAN", u, second)),
-        b.math("GREATER_THAN", u, third),
-    )
-    logistic = b.math(  # ln(u / (1 - u)) sqrt 3 / pi: a unit-variance symmetric deviate
+    spread = b.math(  # sqrt(12 max(lambda - 1, 0)) (u2 - 1/2): a deviate of variance lambda - 1
         "MULTIPLY",
-        b.math("LOGARITHM", b.math("DIVIDE", u, b.math("SUBTRACT", 1.0, u)), math.e),
-        math.sqrt(3.0) / math.pi,
+        b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", mean, 12.0, -12.0), 0.0)),
+        b.math("SUBTRACT", u2, 0.5),
     )
-    large = b.math(
-        "MAXIMUM",
-        b.math(
-            "FLOOR",
-            b.math("MULTIPLY_ADD", logistic, b.math("SQRT", mean), b.math("ADD", mean, 0.5)),
-        ),
-        0.0,
-    )
-    return b.lerp(small, large, b.math("GREATER_THAN", mean, sparkle.NORMAL_FROM))
-
-
-def _lamp_facet(b: NodeBuilder, p, normal, randoms):
-    """The cell's facet for the lamps: ``normal`` tilted by a GGX angle of "Facet Roughness",
-    tan theta = alpha sqrt(u1 / (1 - u1)), towards the tangent part of a unit vector uniform on
-    the sphere (u2, u3)."""
-    u1, u2, u3 = randoms
-    b.section()
-    z = b.math("MULTIPLY_ADD", u2, 2.0, -1.0)
-    radius = b.math("SQRT", b.math("SUBTRACT", 1.0, b.math("MULTIPLY", z, z)))
-    phi = b.math("MULTIPLY", u3, 2.0 * math.pi)
-    sphere = b.node("ShaderNodeCombineXYZ")
-    b.feed(sphere.inputs["X"], b.math("MULTIPLY", radius, b.math("COSINE", phi)))
-    b.feed(sphere.inputs["Y"], b.math("MULTIPLY", radius, b.math("SINE", phi)))
-    b.feed(sphere.inputs["Z"], z)
-    sphere = sphere.outputs[0]
-    along = b.vmath("SCALE", normal, scale=b.vmath("DOT_PRODUCT", sphere, normal))
-    tangent = b.vmath("NORMALIZE", b.vmath("SUBTRACT", sphere, along))
-    u = b.math("MINIMUM", u1, 0.999999)
-    tan_theta = b.math(
-        "MULTIPLY",
-        b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"]),
-        b.math("SQRT", b.math("DIVIDE", u, b.math("SUBTRACT", 1.0, u))),
-    )
-    return b.vmath("NORMALIZE", b.vmath("MULTIPLY_ADD", tangent, vec(b, tan_theta), normal))
+    return b.math("FLOOR", b.math("ADD", b.math("ADD", mean, spread), u1))
 
 
 def _lamp_weight(b: NodeBuilder, p, frame: Frame, normal, facet, gain):
-    """gain F(V.m) x "Crystal Share" for the lamps' facet m; 0 where its mirror direction R =
-    2 (V.m) m - V leaves below the surface ((V.m)(m.N) > (N.V) / 2 fails: a dark speck) or
-    where m lies within three lobe widths of the bound sun's H (those facets are counted)."""
+    """gain F(V.m) x "Crystal Share" for the lamps' facet m (``normal``: N, N.V); 0 where its
+    mirror direction R = 2 (V.m) m - V leaves below the surface ((V.m)(m.N) > (N.V) / 2 fails:
+    a dark speck) or where m lies within three lobe widths of the bound sun's H (those facets
+    are counted)."""
+    normal, cos_nv = normal
     b.section()
     fresnel = b.node("ShaderNodeFresnel")
     b.feed(fresnel.inputs["IOR"], p["Ice IOR"])
@@ -1135,14 +1101,14 @@ def _lamp_weight(b: NodeBuilder, p, frame: Frame, normal, facet, gain):
             b.vmath("DOT_PRODUCT", frame.view, facet),
             b.vmath("DOT_PRODUCT", facet, normal),
         ),
-        b.math("MULTIPLY", b.vmath("DOT_PRODUCT", normal, frame.view), 0.5),
+        b.math("MULTIPLY", cos_nv, 0.5),
     )
-    counted = b.math(
-        "GREATER_THAN",
+    uncounted = b.math(
+        "LESS_THAN",
         b.vmath("DOT_PRODUCT", facet, frame.half),
         b.math("COSINE", b.math("MULTIPLY", p["Glint Angle"], SUN_FACETS_COUNTED)),
     )
-    gates = b.math("MULTIPLY", seen, b.math("SUBTRACT", 1.0, counted))
+    gates = b.math("MULTIPLY", seen, uncounted)
     return b.math(
         "MULTIPLY",
         b.math("MULTIPLY", fresnel.outputs["Fac"], b.math("MULTIPLY", gain, p["Crystal Share"])),

@@ -25,8 +25,9 @@ The model (all lengths in metres, angles in radians, unit vectors):
   a sparkle never spans more than a cell of about a pixel, and never blends two levels.
 - **Counts.** A facet mirrors the sun into the eye when its normal lies in its own lobe of the
   half vector H: probability p = pi alpha_f^2 D(H.N) G2(V, L). The count in a cell of N facets
-  is Poisson with mean lambda = N p (the binomial of tiny p), drawn from the cell's random
-  number: the same cells sparkle for every sampling seed and every frame.
+  has the mean lambda = N p of the binomial of tiny p (its Poisson limit) and nearly its spread
+  (``count``), drawn from the cell's random numbers: the same cells sparkle for every sampling
+  seed and every frame.
 - **Light.** The K facets of a cell cover the share c = K a_f (V.H) / (A_cell N.V) of the
   cell's projected area; each reflects F(V.H) through its lobe about H, a closure that the
   renderer lights (its shadows, the light's colour and strength): L = c F E / (4 pi alpha_f^2
@@ -45,10 +46,6 @@ from . import lod, physical
 FACET_AREA_PER_R2 = np.pi
 #: l = log2(w / d_f) - LEVEL_BIAS: cells of 2^-1/2 to 2^1/2 pixel widths (floor and floor + 1)
 LEVEL_BIAS = 0.5
-#: lambda above which the count is drawn from its normal approximation (mean +7 % at 1, +3 %
-#: at 2, +0.7 % at 4: the clamp at 0); below it, the first three terms of the Poisson inverse
-#: CDF (mean -0.4 % at 0.5, -2.3 % just below 1: the counts above 3 are lost)
-NORMAL_FROM = 1.0
 
 
 def facet_edge(grain_radius) -> np.ndarray:
@@ -76,22 +73,23 @@ def mirror_probability(cos_hn, cos_nv, cos_nl, alpha, alpha_f) -> np.ndarray:
     return np.pi * alpha_f * alpha_f * d * physical.smith_g2(cos_nv, cos_nl, alpha)
 
 
-def logistic_normal(u) -> np.ndarray:
-    """A standard-normal-like deviate from a uniform ``u``: the logistic quantile
-    ln(u / (1 - u)) scaled to unit variance (sqrt 3 / pi), symmetric, no inverse erf."""
-    u = np.clip(np.asarray(u, dtype=np.float64), 1e-7, 1.0 - 1e-7)
-    return np.log(u / (1.0 - u)) * (np.sqrt(3.0) / np.pi)
-
-
-def poisson_count(mean, u) -> np.ndarray:
-    """A Poisson count of ``mean`` from one uniform ``u``: the inverse CDF's first terms
-    [u > P(K <= j)] for j = 0, 1, 2 up to NORMAL_FROM, else max(0, floor(m + sqrt(m) z + 1/2))."""
+def count(mean, u1, u2) -> np.ndarray:
+    """The cell's count K of sun facets from two uniforms: floor(m + s (u2 - 1/2) + u1), s =
+    sqrt(12 max(m - 1, 0)). Its mean is m exactly for every m (E floor(x + U) = x); below a
+    mean of 1 it is the Bernoulli law of the Poisson's rare facets (P(K = 1) = m, against
+    1 - e^-m: 5 % apart at m = 0.1); above 1 its variance is m - 1 plus the rounding's (0 to
+    1/4), within 1 of the Poisson's m, and it is never negative (m > sqrt(3 (m - 1)))."""
     m = np.asarray(mean, dtype=np.float64)
-    u = np.asarray(u, dtype=np.float64)
-    e = np.exp(-m)
-    small = (u > e).astype(np.float64) + (u > e * (1.0 + m)) + (u > e * (1.0 + m + m * m / 2))
-    large = np.maximum(np.floor(m + np.sqrt(m) * logistic_normal(u) + 0.5), 0.0)
-    return np.where(m > NORMAL_FROM, large, small)
+    spread = np.sqrt(12.0 * np.maximum(m - 1.0, 0.0)) * (np.asarray(u2) - 0.5)
+    return np.floor(m + spread + np.asarray(u1))
+
+
+def lamp_facet(normal, randoms, alpha) -> np.ndarray:
+    """The facet a cell shows the lamps where it counts no sun facet: ``normal`` + alpha (2 u -
+    1), normalised, u the cell's three uniforms (..., 3): tilts of about alpha, a cheap stand-in
+    for GGX (the sun's counts use the GGX law itself)."""
+    tilted = np.asarray(normal) + alpha * (2.0 * np.asarray(randoms) - 1.0)
+    return tilted / np.linalg.norm(tilted, axis=-1, keepdims=True)
 
 
 def coverage(count, level, cuts, cos_vh, cos_nv) -> np.ndarray:
