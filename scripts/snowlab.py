@@ -130,6 +130,22 @@ def crop_view(scene, distance, size, zenith_deg=60.0, lens=50.0, full_width=1920
     return look_at(scene, eye, (0.0, 0.0, 0.0), lens=lens * full_width / size)
 
 
+def photo(scene, distance, size, light=(30.0, 90.0), preset="default", values=None):
+    """A preset's look on a 1 km flat plane under a 0.53 degree sun at ``light`` (elevation,
+    azimuth from the view direction +Y: 90 from the side, 0 ahead), black world, seen through
+    crop_view from ``distance`` m; returns the material."""
+    from snow_addon import presets
+    from snow_addon.core import params
+
+    _, material = plane(scene, 1000.0)
+    look = {**params.defaults(), **presets.load_preset(preset)["shading"], **(values or {})}
+    shader.set_params(material, look)
+    sun(scene, direction(*light), materials=[material])
+    uniform_world(scene, strength=0.0)
+    crop_view(scene, distance, size)
+    return material
+
+
 def render(scene, size, samples, seed=0, point_sampled=False) -> np.ndarray:
     """Render with Cycles on the CPU; (h, w, 4) float32 linear radiance, row 0 at the top.
 

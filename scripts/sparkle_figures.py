@@ -31,9 +31,7 @@ def tiles(size: int, samples: int, distances=DISTANCES) -> dict:
     import snowlab
     from scipy import ndimage
 
-    from snow_addon import presets
     from snow_addon.blender import shader
-    from snow_addon.core import params
 
     out = {}
     for label, sun in SUNS.items():
@@ -41,13 +39,7 @@ def tiles(size: int, samples: int, distances=DISTANCES) -> dict:
         for d in distances:
             bpy.ops.wm.read_factory_settings(use_empty=True)
             scene = bpy.context.scene
-            _, mat = snowlab.plane(scene, 1000.0)
-            shader.set_params(
-                mat, {**params.defaults(), **presets.load_preset("default")["shading"]}
-            )
-            snowlab.sun(scene, snowlab.direction(*sun), materials=[mat])
-            snowlab.uniform_world(scene, strength=0.0)
-            snowlab.crop_view(scene, d, size)
+            mat = snowlab.photo(scene, d, size, light=sun)
             image = snowlab.render(scene, (size, size), samples)[..., :3]
             shader.set_params(mat, {"glint_intensity": 0.0})
             snow = snowlab.render(scene, (size, size), samples)[..., :3].sum(-1)

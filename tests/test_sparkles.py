@@ -22,24 +22,15 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "scr
 import snowlab  # noqa: E402
 from scipy import ndimage  # noqa: E402
 
-from snow_addon import presets  # noqa: E402
+from scripts.bench import glints as bench_glints  # noqa: E402
 from snow_addon.blender import shader  # noqa: E402
-from snow_addon.core import params, physical  # noqa: E402
 
 SIZE = 256  # pixels of the crop
 
 
-def _photo(scene, distance, sun=(30.0, 90.0), preset="default", values=None):
-    """The default look on a 400 m plane seen from ``distance`` m; sun (elevation, azimuth
-    from the camera's view direction +Y: 90 from the side, 0 ahead)."""
-    _, mat = snowlab.plane(scene, 400.0)
-    shader.set_params(
-        mat, {**params.defaults(), **presets.load_preset(preset)["shading"], **(values or {})}
-    )
-    snowlab.sun(scene, snowlab.direction(*sun), materials=[mat])
-    snowlab.uniform_world(scene, strength=0.0)
-    snowlab.crop_view(scene, distance, SIZE)
-    return mat
+def _photo(scene, distance):
+    """The default look seen from ``distance`` m under a side sun 30 degrees up."""
+    return snowlab.photo(scene, distance, SIZE)
 
 
 def _glints(scene, mat, samples=16, seed=0):
@@ -84,44 +75,21 @@ def test_the_same_sparkles_for_two_sampling_seeds(blank):
     mat = _photo(blank, 8.0)
     images = [_glints(blank, mat, seed=seed) for seed in (0, 7)]
     level = np.median(images[0][1])
-    for (glint, _), (other, _) in ((images[0], images[1]), (images[1], images[0])):
-        spots, count = ndimage.label(glint > level)
-        peaks = np.asarray(ndimage.maximum(glint, spots, range(1, count + 1)))
-        sparkles = np.nonzero(peaks >= 2.0 * level)[0] + 1
-        found = [(other[spots == k] > 0.5 * level).any() for k in sparkles]
-        print(f"seeds: {len(sparkles)} sparkles, {np.mean(found):.3f} found again")
-        assert len(sparkles) >= 30
-        assert np.mean(found) >= 0.95
-
-
-#: Physical mode, black snow, no prisms: the image is the sparkle facets' light alone
-FACETS_ONLY = {
-    "physical_mode": 1.0,
-    "snow_albedo": (0.0, 0.0, 0.0),
-    "prism_share": 0.0,
-    "relief_strength": 0.0,
-    "glint_angle": math.radians(2.0),  # more facets mirror the sun: more of them to count
-}
+    for glint, other in ((images[0][0], images[1][0]), (images[1][0], images[0][0])):
+        found = bench_glints.found_again(glint, other, level)
+        print(f"seeds: {len(found)} sparkles, {found.mean():.3f} found again")
+        assert len(found) >= 30
+        assert found.mean() >= 0.95
 
 
 def test_sparkles_converge_to_the_smooth_lobe_with_distance(blank):
-    """Pixels of 1 mm and of 16 mm on the ground (2 m and 32 m through the 1920 px 50 mm
-    frame): the mean sparkle light of both is the smooth GGX lobe of core.physical within
-    10 %, and the spread across pixels falls by at least 4 (the count's 1/sqrt: 1/16)."""
-    view, light = snowlab.direction(30.0, 180.0), snowlab.direction(35.0, 60.0)
-    _, mat = snowlab.plane(blank, 400.0)
-    shader.set_params(mat, {**params.defaults(), **FACETS_ONLY})
-    snowlab.sun(blank, light, materials=[mat])
-    snowlab.uniform_world(blank, strength=0.0)
-    smooth = float(physical.specular_radiance((0, 0, 1), view, light, 0.9))
-    means, spreads = [], []
-    for width in (0.001, 0.016):
-        scale = width * SIZE
-        snowlab.look_at(blank, 10.0 * view, (0.0, 0.0, 0.0), ortho_scale=scale)
-        image = snowlab.render(blank, (SIZE, SIZE), 16)[..., 0]
-        means.append(image.mean())
-        spreads.append(image.std() / image.mean())
-    print(f"smooth {smooth:.4f}: means {np.round(means, 4)}, spread {np.round(spreads, 3)}")
-    assert means[0] == pytest.approx(smooth, rel=0.1)
-    assert means[1] == pytest.approx(smooth, rel=0.1)
-    assert spreads[1] <= 0.25 * spreads[0]
+    """The facets alone (physical mode, black snow) through pixels of 1 mm and of 16 mm on the
+    ground (2 m and 32 m through the 1920 px 50 mm frame): the mean sparkle light of both is
+    the smooth GGX lobe of core.physical within 10 %, and the spread across pixels falls by
+    at least 4 (the count's 1 / sqrt: 1/16)."""
+    got = bench_glints.convergence(False, (1.0, 16.0))
+    print(f"convergence: {got}")
+    near, far = got["widths"]
+    assert near["mean_over_smooth"] == pytest.approx(1.0, abs=0.1)
+    assert far["mean_over_smooth"] == pytest.approx(1.0, abs=0.1)
+    assert far["spread"] <= 0.25 * near["spread"]

@@ -1,18 +1,21 @@
-"""Glint quality metrics, each measured on rendered images (Cycles CPU), printed as JSON.
+"""Sparkle metrics (core.sparkle), each measured on rendered images (Cycles CPU), as JSON.
 
     python -m scripts.bench.glints [--quick]      (or python -m scripts.bench --only glints)
 
-1. density: glinting crystals per m^2 seen by a camera at distance d and at 8 d (crystals of
-   2.2 pixels at 8 d, counted by their ids, three lenses), and for the product's 4 mm crystals
-   (0.31 pixels at 8 d) with the crystal level of detail (core.lod) and without: sparkles per
-   m^2, glint energy and the seed-to-seed flicker of the beauty render;
-2. stability: the same render twice, another sampling seed, a quarter-pixel camera shift (the
-   set of sparkling crystals may change only by crystals the glint rule puts that close to
-   its threshold);
-3. energy: mean glint radiance over many crystals / the smooth GGX lobe of the same roughness
+1. sparkles: the default look from 2 m to 32 m (the middle of a 1920 px 50 mm frame at 60
+   degrees from the zenith) under a side sun and a sun ahead: the brightest pixel and the
+   sparkles at 10 x the snow or brighter per m^2 (scripts/sparkle_figures.py);
+2. convergence: the facets alone (physical mode, black snow) through pixels of 1 to 16 mm:
+   mean sparkle light over the smooth GGX lobe (core.physical) and the spread across pixels;
+3. stability: two sampling seeds (each sparkle of one found at its pixels in the other) and a
+   dolly from 2 m to 32 m (the frame's glint light from frame to frame);
+4. energy: mean glint radiance over many facets / the smooth GGX lobe of the same roughness
    (Cycles' own Glossy BSDF, and the formula in core.physical);
-4. furnace: the physical mode in a uniform white world may not reflect more than it receives;
-5. cost: seconds per frame of the empirical and the physical mode on the same scene.
+5. furnace: the physical mode in a uniform white world may not reflect more than it receives;
+6. cost: seconds per frame of the empirical and the physical mode on the same scene.
+
+The Thesis glints keep their crystals and level of detail (core.lod): ``near_sparkles`` and
+``far_sparkles`` count them by their ids for tests/test_lod.py.
 """
 
 from __future__ import annotations
@@ -32,11 +35,14 @@ GLINT_ONLY = {  # physical mode, no snow body, no prisms: the image is the facet
     "prism_share": 0.0,
     "relief_strength": 0.0,
 }
-SUN = (35.0, 0.0)  # elevation, azimuth (deg) of the stability and sub-pixel density scenes
-THRESHOLD = 0.5  # a crystal sparkles where its facet lobe is above half its peak (debug mask)
+ENERGY_FACETS = {"glint_angle": math.radians(2.0), "grain_radius": 1e-4}  # many, for statistics
+EMPIRICAL_GLINTS = {"base_color": (0.0, 0.0, 0.0), "relief_strength": 0.0, "prism_share": 0.0}
+SUN = (35.0, 0.0)  # elevation, azimuth (deg) of the Thesis crystals' density scene
+THRESHOLD = 0.5  # a crystal sparkles where its glint mask is above half its peak (debug mask)
+CROP = 192  # pixels of the middle of the 1920 px frame (stability)
 
 
-# -- crystals from the "crystal" debug term --------------------------------------------------
+# -- the Thesis glints' crystals, by their ids from the "crystal" debug term ------------------
 
 
 def crystals(image: np.ndarray, whole: bool = True) -> dict[int, float]:
@@ -58,9 +64,6 @@ def sparkling(found: dict[int, float]) -> set[int]:
 def _footprint(distance: float, lens: float, sensor: float = 36.0) -> float:
     """Width in metres that a square frame covers on flat ground, camera looking straight down."""
     return distance * sensor / lens
-
-
-# -- 1. density ------------------------------------------------------------------------------
 
 
 def near_sparkles(scene, material, size: int, tiles: int, d: float, lens: float) -> set[int]:
@@ -97,156 +100,6 @@ def far_sparkles(scene, material, size: int, tiles: int, d: float, lens: float) 
     return sparkling(crystals(image, whole=False))
 
 
-def peak_radiance(view, light, roughness, glint_angle, irradiance=1.0) -> float:
-    """Radiance of a physical-mode facet aligned with H (flat ground, normal +Z): F(V.H) t E
-    D_c(0) / (4 V.H) with t = G2 (V.H) / ((N.V)(N.H)) and the facet lobe's D_c(0) = 1 / (pi
-    alpha_c^2)."""
-    from snow_addon.core import physical
-
-    view, light = np.asarray(view, dtype=float), np.asarray(light, dtype=float)
-    half = (view + light) / np.linalg.norm(view + light)
-    alpha = roughness * roughness
-    alpha_c = float(physical.facet_alpha(glint_angle))
-    f = float(physical.fresnel(view @ half, physical.ICE_IOR))
-    g2 = float(physical.smith_g2(view[2], light[2], alpha))
-    return f * g2 * irradiance / (4.0 * math.pi * alpha_c**2 * view[2] * half[2])
-
-
-def density(quick: bool) -> dict:
-    """Sparkles per m^2 at d and 8 d for crystals resolved at 8 d, with lenses of 150, 400 and
-    1200 mm (a wider lens sees each large crystal over more view directions from close up), and
-    the product's sub-pixel crystals."""
-    lenses = (400.0,) if quick else (150.0, 400.0, 1200.0)
-    out = {f"resolved_{lens:g}mm": _density_resolved(quick, lens) for lens in lenses}
-    out["product"] = _density_product(quick)
-    return out
-
-
-def _density_resolved(quick: bool, lens: float) -> dict:
-    """Glinting crystals per m^2 seen from distance d and 8 d by the same camera (``lens`` mm,
-    pixels) looking down; crystals of 2.2 pixels at 8 d, identified by their ids."""
-    import snowlab
-
-    from snow_addon.blender import shader
-
-    size, tiles = (48, 2) if quick else (256, 6)
-    d = 2.0
-    scene = snowlab.reset()
-    _, mat = snowlab.plane(scene, 1.5 * _footprint(8 * d, lens))
-    far_pixel = _footprint(8 * d, lens) / size
-    cell = 2.2 * far_pixel  # crystals of 2.2 pixels at 8 d, 17.6 pixels at d
-    shader.set_params(
-        mat,
-        {
-            **GLINT_ONLY,
-            "crystal_density": 1.0 / cell**2,
-            "facet_roughness": 0.5,
-            "glint_angle": math.radians(6.0),  # many sparkles, for the statistics
-        },
-    )
-    snowlab.sun(scene, snowlab.direction(89.0, 0.0), materials=[mat])  # behind the camera
-    snowlab.uniform_world(scene, strength=0.0)
-    near = near_sparkles(scene, mat, size, tiles, d, lens)
-    far = far_sparkles(scene, mat, size, tiles, d, lens)
-    area = (tiles * _footprint(d, lens)) ** 2
-    resolved = {
-        "crystal_px_at_8d": round(cell / far_pixel, 2),
-        "crystal_cm": round(100 * cell, 3),
-        "area_m2": round(area, 4),
-        "sparkles_d": len(near),
-        "sparkles_8d": len(far),
-        "per_m2_d": round(len(near) / area, 2),
-        "per_m2_8d": round(len(far) / area, 2),
-        "ratio": round(len(far) / max(len(near), 1), 4),
-        "ratio_2sigma": round(2 * math.sqrt(1 / max(len(near), 1) + 1 / max(len(far), 1)), 4),
-        "same_crystals_jaccard": round(len(near & far) / max(len(near | far), 1), 4),
-    }
-    return resolved
-
-
-EMPIRICAL_GLINTS = {"base_color": (0.0, 0.0, 0.0), "relief_strength": 0.0, "prism_share": 0.0}
-PRODUCT_MODES = {  # settings, glint angle (deg): 4 in the thesis mode for more sparkles to count
-    "empirical": (EMPIRICAL_GLINTS, 4.0),
-    "physical": (GLINT_ONLY, 2.0),
-}
-
-
-def _density_product(quick: bool) -> dict:
-    """The product's crystals (60,000 per m^2, 4 mm) seen from d and 8 d in both modes, with
-    the crystal level of detail (core.lod) and without: sparkling crystals per m^2 counted by
-    their ids (point-sampled "crystal" debug renders; at d the crystals are 2.5 pixels, at 8 d
-    0.31 pixels unless merged), and the glint energy and the sampling flicker (two seeds, 4
-    samples) of the beauty render at 8 d."""
-    import snowlab
-
-    from snow_addon.blender import shader
-
-    size, tiles = (128, 2) if quick else (512, 8)  # the 8 d frame; d: tiles^2 frames of it
-    d, crystals_per_m2, crystal_px = 2.0, 60000.0, 2.5
-    pixel_d = crystals_per_m2**-0.5 / crystal_px
-    lens = 36.0 / (size * pixel_d / d)  # the d frame is size pixels of pixel_d
-    width = size * pixel_d  # ground (m) one frame covers at d; the 8 d frame covers 8 of them
-    light = snowlab.direction(*SUN)
-    out = {
-        "crystals_per_m2": crystals_per_m2,
-        "crystal_px_d": crystal_px,
-        "lens_mm": round(lens, 2),
-    }
-    for mode, (settings, glint_deg) in PRODUCT_MODES.items():
-        scene = snowlab.reset()
-        _, mat = snowlab.plane(scene, 1.2 * 8 * width)
-        values = {
-            **settings,
-            "crystal_density": crystals_per_m2,
-            "glint_angle": math.radians(glint_deg),
-        }
-        shader.set_params(mat, values)
-        snowlab.sun(scene, light, materials=[mat])
-        snowlab.uniform_world(scene, strength=0.0)
-        near = near_sparkles(scene, mat, size, tiles, d, lens)
-        level_d = float(snowlab.debug(scene, mat, "level", (size, size))[..., 0].max())
-        middle = far_middle(size, tiles)
-        area = (tiles * width) ** 2
-        row = {
-            "glint_angle_deg": glint_deg,
-            "sparkles_d": len(near),
-            "per_m2_d": round(len(near) / area, 2),
-        }
-        beauty = {}
-        for label, lod in (("no_lod", 0.0), ("lod", 1.0)):  # ends with the level of detail on
-            shader.set_params(mat, {"crystal_lod": lod})
-            far = far_sparkles(scene, mat, size, tiles, d, lens)
-            row[f"sparkles_8d_{label}"] = len(far)
-            row[f"ratio_{label}"] = round(len(far) / max(len(near), 1), 4)
-            seeds = [
-                snowlab.render(scene, (size, size), 4, seed=s)[middle, middle, 0] for s in (0, 1)
-            ]
-            beauty[label] = seeds
-            row[f"flicker_{label}"] = round(
-                float(np.sqrt(np.mean((seeds[0] - seeds[1]) ** 2)) / max(np.mean(seeds), 1e-12)), 4
-            )
-        row["mean_level_8d"] = round(
-            float(snowlab.debug(scene, mat, "level", (size, size))[middle, middle, 0].mean()), 3
-        )
-        row["max_level_d"] = level_d
-        row["ratio_2sigma"] = round(
-            2 * math.sqrt(1 / max(len(near), 1) + 1 / max(row["sparkles_8d_lod"], 1)), 4
-        )
-        on, off = (np.concatenate([a.ravel() for a in beauty[k]]) for k in ("lod", "no_lod"))
-        row["energy_lod_over_no_lod"] = round(float(on.mean() / max(off.mean(), 1e-12)), 4)
-        row["energy_2sigma"] = round(
-            float(
-                2 * math.hypot(on.std() / on.mean(), off.std() / off.mean()) / math.sqrt(on.size)
-            ),
-            4,
-        )
-        out[mode] = row
-    return out
-
-
-# -- 2. stability ----------------------------------------------------------------------------
-
-
 def _per_crystal(ids: np.ndarray, values: np.ndarray) -> dict[int, float]:
     """{crystal id: highest value over its pixels}, ids from a "crystal" debug render."""
     key = (np.round(ids[..., 1] * 2**24).astype(np.int64) << 24) + np.round(
@@ -259,114 +112,108 @@ def _per_crystal(ids: np.ndarray, values: np.ndarray) -> dict[int, float]:
     return dict(zip(keys.tolist(), best.tolist(), strict=True))
 
 
-def stability(quick: bool) -> dict:
-    """Re-render, re-seed and shift the camera by a quarter pixel; compare the sparkles."""
+# -- 1. sparkles -----------------------------------------------------------------------------
+
+
+def sparkles(quick: bool) -> dict:
+    """Per sun and distance: the brightest pixel and the sparkles at 10 x the snow per m^2."""
+    import sparkle_figures
+
+    size, samples = (64, 4) if quick else (192, 16)
+    rows = sparkle_figures.tiles(size, samples, (2.0, 8.0, 32.0))
+    return {label: [stats for *_, stats in row] for label, row in rows.items()}
+
+
+# -- 2. convergence -------------------------------------------------------------------------
+
+
+def convergence(quick: bool, widths_mm=(1.0, 2.0, 4.0, 8.0, 16.0)) -> dict:
+    """The facets alone seen through pixels of 1 to 16 mm (2 m to 32 m through the 1920 px 50
+    mm frame): mean over the smooth lobe and the spread across pixels (std / mean)."""
     import snowlab
 
     from snow_addon.blender import shader
+    from snow_addon.core import params, physical
 
-    size = 64 if quick else 192
-    distance, lens = 3.0, 100.0
-    glint = math.radians(8.0)
-    light = snowlab.direction(*SUN)
-    out = {}
-    for mode, settings in (
-        ("physical", GLINT_ONLY),
-        ("empirical", EMPIRICAL_GLINTS),
-    ):
-        scene = snowlab.reset()
-        _, mat = snowlab.plane(scene, 2.0)
-        pixel = _footprint(distance, lens) / size
-        shader.set_params(
-            mat, {**settings, "crystal_density": 1.0 / (4.37 * pixel) ** 2, "glint_angle": glint}
-        )
-        snowlab.sun(scene, light, materials=[mat])
-        snowlab.uniform_world(scene, strength=0.0)
-        snowlab.look_at(scene, (0.0, 0.0, distance), (0.0, 0.0, 0.0), lens=lens)
-        if mode == "physical":
-            peak = peak_radiance((0.0, 0.0, 1.0), light, 0.9, glint)
-        else:
-            peak = shader.get_params(mat)["glint_intensity"]
-        ids = snowlab.debug(scene, mat, "crystal", (size, size))
-        beauty = [snowlab.render(scene, (size, size), 16, seed=s)[..., :3] for s in (0, 0, 1)]
-        seen = [_per_crystal(ids, b.max(axis=-1)) for b in beauty[::2]]
-        lit = [{k for k, v in found.items() if v >= THRESHOLD * peak} for found in seen]
-        a = crystals(ids)
-        shift = 0.25 * pixel
-        snowlab.look_at(scene, (shift, 0.0, distance), (shift, 0.0, 0.0), lens=lens)
-        b = crystals(snowlab.debug(scene, mat, "crystal", (size, size)))
-        common = a.keys() & b.keys()
-        change = max((abs(a[k] - b[k]) for k in common), default=0.0)
-        # A crystal's mask is its highest over its pixels: the camera turns the view of each
-        # of them by shift / distance, and a pixel may join or leave it (one pixel angle).
-        turn = (shift + pixel) / distance * (0.5 if mode == "physical" else 1.0)  # H: half
-        bound = _steepest(mode, glint) * turn
-        flipped = {k for k in common if (a[k] >= THRESHOLD) != (b[k] >= THRESHOLD)}
-        noisy = lit[0] ^ lit[1]  # sampling noise may only tip crystals close to the threshold
-        out[mode] = {
-            "rerender_max_diff": float(np.abs(beauty[0] - beauty[1]).max()),
-            "reseed_sparkles": [len(lit[0]), len(lit[1])],
-            "reseed_jaccard": round(len(lit[0] & lit[1]) / max(len(lit[0] | lit[1]), 1), 4),
-            "reseed_flips_max_off_threshold": round(
-                max((abs(seen[0][k] / (THRESHOLD * peak) - 1.0) for k in noisy), default=0.0), 4
-            ),
-            "crystals_tracked": len(common),
-            "sparkling": len(sparkling({k: a[k] for k in common})),
-            "quarter_pixel_flips": len(flipped),
-            "flips_within_rule": all(abs(a[k] - THRESHOLD) <= bound for k in flipped),
-            "max_mask_change": round(change, 6),
-            "rule_bound": round(bound, 6),
-        }
-    out["merged"] = _merged_stability(quick)
-    return out
-
-
-def _merged_stability(quick: bool) -> dict:
-    """Crystals of 0.6 pixels merged by the level of detail (a mix of levels 1 and 2): a quarter-
-    pixel camera shift may change which crystals are merged only where the level's fraction
-    moves past a coarse cell's random number, which a shift of 1e-4 in distance hardly does."""
-    import snowlab
-
-    from snow_addon.blender import shader
-
-    size, distance, lens = (64 if quick else 192), 3.0, 100.0
-    pixel = _footprint(distance, lens) / size
+    size, samples = (64, 4) if quick else (256, 16)
+    view, light = snowlab.direction(30.0, 180.0), snowlab.direction(35.0, 60.0)
     scene = snowlab.reset()
-    _, mat = snowlab.plane(scene, 2.0)
-    shader.set_params(mat, {**GLINT_ONLY, "crystal_density": 1.0 / (0.6 * pixel) ** 2})
-    snowlab.sun(scene, snowlab.direction(*SUN), materials=[mat])
+    _, mat = snowlab.plane(scene, 400.0)
+    shader.set_params(mat, {**params.defaults(), **GLINT_ONLY, **ENERGY_FACETS})
+    snowlab.sun(scene, light, materials=[mat])
     snowlab.uniform_world(scene, strength=0.0)
-    found = []
-    for shift in (0.0, 0.25 * pixel):
-        snowlab.look_at(scene, (shift, 0.0, distance), (shift, 0.0, 0.0), lens=lens)
-        found.append(crystals(snowlab.debug(scene, mat, "crystal", (size, size))))
-    levels = snowlab.debug(scene, mat, "level", (size, size))[..., 0]
-    common = found[0].keys() & found[1].keys()
-    both = found[0].keys() | found[1].keys()
-    lit = [sparkling({k: f[k] for k in common}) for f in found]
+    smooth = float(physical.specular_radiance((0, 0, 1), view, light, 0.9))
+    rows = []
+    for width_mm in widths_mm:
+        snowlab.look_at(scene, 10.0 * view, (0, 0, 0), ortho_scale=width_mm * 1e-3 * size)
+        image = snowlab.render(scene, (size, size), samples)[..., 0]
+        rows.append(
+            {
+                "pixel_mm": width_mm,
+                "mean_over_smooth": round(float(image.mean() / smooth), 4),
+                "spread": round(float(image.std() / image.mean()), 4),
+            }
+        )
     return {
-        "mean_level": round(float(levels.mean()), 3),
-        "crystals_tracked": len(common),
-        "crystals_jaccard": round(len(common) / max(len(both), 1), 4),
-        "sparkling": len(lit[0]),
-        "quarter_pixel_flips": len(lit[0] ^ lit[1]),
+        "widths": rows,
+        "far_over_near_mean": round(rows[-1]["mean_over_smooth"] / rows[0]["mean_over_smooth"], 4),
+        "far_over_near_spread": round(rows[-1]["spread"] / rows[0]["spread"], 4),
     }
 
 
-def _steepest(mode: str, glint_angle: float) -> float:
-    """Largest slope d(mask)/d(angle between facet and glint direction) of the glint rule."""
-    from snow_addon.core import physical
-
-    theta = np.linspace(0.0, 3.0 * glint_angle, 20001)
-    if mode == "physical":  # the facet's Beckmann lobe, D(theta) / D(0)
-        alpha = float(physical.facet_alpha(glint_angle))
-        mask = np.minimum(np.exp(-(np.tan(theta) ** 2) / alpha**2) / np.cos(theta) ** 4, 1.0)
-    else:  # the thesis's linear ramp in cos over the cone
-        mask = np.clip((np.cos(theta) - math.cos(glint_angle)) / (1 - math.cos(glint_angle)), 0, 1)
-    return float(np.abs(np.gradient(mask, theta)).max())
+# -- 3. stability ---------------------------------------------------------------------------
 
 
-# -- 3. energy -------------------------------------------------------------------------------
+def found_again(glint, other, level) -> np.ndarray:
+    """For each sparkle of ``glint`` (a spot of glint above ``level`` peaking at 2 x level or
+    more), is it at the same pixels in ``other`` (glint there above level / 2)?"""
+    from scipy import ndimage
+
+    spots, count = ndimage.label(glint > level)
+    peaks = np.asarray(ndimage.maximum(glint, spots, range(1, count + 1)))
+    keys = np.nonzero(peaks >= 2.0 * level)[0] + 1
+    return np.array([(other[spots == k] > 0.5 * level).any() for k in keys], dtype=bool)
+
+
+def stability(quick: bool) -> dict:
+    """Two seeds at 8 m: each sparkle (glint above the snow, peaking at twice it) of one seed
+    found at its pixels in the other (glint there above half the snow), and pixel by pixel;
+    a dolly from 2 m to 32 m: the frame's mean glint light from frame to frame."""
+    import snowlab
+
+    from snow_addon.blender import shader
+
+    size = 64 if quick else CROP
+    scene = snowlab.reset()
+    mat = snowlab.photo(scene, 8.0, size)
+    beauty = [snowlab.render(scene, (size, size), 16, seed=s)[..., :3].sum(-1) for s in (0, 7)]
+    shader.set_params(mat, {"glint_intensity": 0.0})
+    snow = snowlab.render(scene, (size, size), 16)[..., :3].sum(-1)
+    level = float(np.median(snow))
+    glints = [b - snow for b in beauty]
+    found = [found_again(glints[0], glints[1], level), found_again(glints[1], glints[0], level)]
+    pixels = [g > level for g in glints]
+    frames = 6 if quick else 30
+    shader.set_params(mat, {"glint_intensity": 1.0})
+    energy = []
+    for d in np.geomspace(2.0, 32.0, frames):
+        snowlab.crop_view(scene, float(d), size)
+        frame = snowlab.render(scene, (size, size), 16)[..., :3].sum(-1)
+        energy.append(float(frame.mean()))
+    steps = np.abs(np.diff(energy)) / np.asarray(energy[:-1])
+    return {
+        "seeds_sparkles": [len(f) for f in found],
+        "seeds_found_again": round(float(np.mean(np.concatenate(found))), 4),
+        "seeds_pixels_jaccard": round(
+            float((pixels[0] & pixels[1]).sum() / max((pixels[0] | pixels[1]).sum(), 1)), 4
+        ),
+        "dolly_frames": frames,
+        "dolly_max_step": round(float(steps.max()), 4),
+        "dolly_mean_step": round(float(steps.mean()), 4),
+    }
+
+
+# -- 4. energy -------------------------------------------------------------------------------
 
 
 def energy(quick: bool) -> dict:
@@ -383,7 +230,7 @@ def energy(quick: bool) -> dict:
     for roughness, view_elevation, sun_elevation in cases[:1] if quick else cases:
         scene = snowlab.reset()
         obj, mat = snowlab.plane(scene, 4.0)
-        shader.set_params(mat, {**GLINT_ONLY, "facet_roughness": roughness, "crystal_density": 4e6})
+        shader.set_params(mat, {**GLINT_ONLY, "facet_roughness": roughness, **ENERGY_FACETS})
         view = snowlab.direction(view_elevation, 180.0)
         light = snowlab.direction(sun_elevation, 0.0)
         snowlab.sun(scene, light, materials=[mat])
@@ -423,10 +270,10 @@ def energy(quick: bool) -> dict:
                 "seconds": round(seconds, 2),
             }
         )
-    return {"glint_angle_deg": 2.0, "crystals_per_m2": 4e6, "cases": out}
+    return {"glint_angle_deg": 2.0, "grain_radius_mm": 0.1, "cases": out}
 
 
-# -- 4. furnace ------------------------------------------------------------------------------
+# -- 5. furnace ------------------------------------------------------------------------------
 
 
 def furnace(quick: bool) -> dict:
@@ -465,7 +312,7 @@ def furnace(quick: bool) -> dict:
     return out
 
 
-# -- 5. cost ---------------------------------------------------------------------------------
+# -- 6. cost ---------------------------------------------------------------------------------
 
 
 def cost(quick: bool) -> dict:
@@ -502,10 +349,11 @@ def cost(quick: bool) -> dict:
 
 
 def run(quick: bool = False) -> dict:
-    """Every metric: {"density", "stability", "energy", "furnace", "cost"}."""
+    """Every metric: {"sparkles", "convergence", "stability", "energy", "furnace", "cost"}."""
     out = {}
     for name, metric in (
-        ("density", density),
+        ("sparkles", sparkles),
+        ("convergence", convergence),
         ("stability", stability),
         ("energy", energy),
         ("furnace", furnace),

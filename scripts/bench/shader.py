@@ -4,7 +4,10 @@ Two scenes: "default" (scene.default_scene: low sun ahead of the camera, gradien
 "outdoor", an ordinary outdoor shot of issue 15: the Add Snow Surface defaults with the product
 preset, a 15-degree sun, a Sky Texture world and a camera 1.6 m above the snow looking along
 it. Cycles at 16 and 48 samples and EEVEE; the snow and Principled renders alternate (snow,
-Principled, snow again) so a machine's drift shows as the gap between the two snow times.
+Principled, the reference, snow again) so a machine's drift shows as the gap between the two
+snow times. The reference is the snow material a user would otherwise pick (_reference_snow:
+Principled with random-walk subsurface, coat and noise displacement, as Real Snow builds it);
+``reference_over_snow`` is its time over the Snow material's.
 """
 
 from __future__ import annotations
@@ -52,6 +55,55 @@ def _principled(bpy):
     return mat
 
 
+#: The snow material a user would otherwise pick, as the official Real Snow add-on builds it: a
+#: Principled BSDF with random-walk subsurface and a coat, a Voronoi and three Noise textures
+#: summed into a Displacement (drawn as bump). Built here from that description.
+REFERENCE_NOISE_SCALES = (25.0, 60.0, 200.0)
+
+
+def _reference_snow(bpy):
+    """The Real-Snow-style Principled snow material (REFERENCE_NOISE_SCALES), built once."""
+    from snow_addon.blender import compat
+
+    name = "Bench Reference Snow"
+    if name in bpy.data.materials:
+        return bpy.data.materials[name]
+    mat = bpy.data.materials.new(name)
+    tree = compat.node_tree(mat)
+    bsdf = tree.nodes["Principled BSDF"]
+    bsdf.subsurface_method = "RANDOM_WALK"
+    values = {
+        "Base Color": (0.8, 0.8, 0.8, 1.0),
+        "Roughness": 0.5,
+        "Subsurface Weight": 1.0,
+        "Subsurface Radius": (0.36, 0.46, 0.6),
+        "Subsurface Scale": 0.1,
+        "Coat Weight": 0.5,
+        "Coat Roughness": 0.1,
+    }
+    for socket, value in values.items():
+        bsdf.inputs[socket].default_value = value
+    coords = tree.nodes.new("ShaderNodeTexCoord").outputs["Object"]
+    total = tree.nodes.new("ShaderNodeTexVoronoi")
+    tree.links.new(coords, total.inputs["Vector"])
+    height = total.outputs["Distance"]
+    for scale in REFERENCE_NOISE_SCALES:
+        noise = tree.nodes.new("ShaderNodeTexNoise")
+        noise.inputs["Scale"].default_value = scale
+        tree.links.new(coords, noise.inputs["Vector"])
+        add = tree.nodes.new("ShaderNodeMath")
+        add.operation = "ADD"
+        tree.links.new(height, add.inputs[0])
+        tree.links.new(noise.outputs["Fac"], add.inputs[1])
+        height = add.outputs[0]
+    displacement = tree.nodes.new("ShaderNodeDisplacement")
+    displacement.inputs["Scale"].default_value = 0.002
+    tree.links.new(height, displacement.inputs["Height"])
+    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    tree.links.new(displacement.outputs[0], output.inputs["Displacement"])
+    return mat
+
+
 def _default_scene(bpy, scene):
     from snow_addon.blender import scene as snow_scene
 
@@ -96,8 +148,10 @@ def _ratios(bpy, build, engine, samples, size, repeats) -> dict:
     snow_scene.configure_render(scene, engine, samples, size)
     snow = obj.active_material
     plain = _principled(bpy)
+    reference = _reference_snow(bpy)
     timings = {}
-    for label, mat in (("snow", snow), ("principled", plain), ("snow_again", snow)):
+    materials = (("snow", snow), ("principled", plain), ("reference", reference))
+    for label, mat in (*materials, ("snow_again", snow)):
         obj.data.materials[0] = mat
         if engine == "eevee":
             _render_seconds(scene, 1)  # shader compilation is not the per-frame cost
@@ -109,7 +163,9 @@ def _ratios(bpy, build, engine, samples, size, repeats) -> dict:
         "snow_cpu_s": round(snow_s, 3),
         "snow_again_cpu_s": round(max(timings["snow"], timings["snow_again"]), 3),
         "principled_cpu_s": round(timings["principled"], 3),
+        "reference_cpu_s": round(timings["reference"], 3),
         "ratio": round(snow_s / timings["principled"], 3),
+        "reference_over_snow": round(timings["reference"] / snow_s, 3),
     }
 
 

@@ -10,6 +10,8 @@ part's cost is the difference of two counts. Reported per scene:
 - ``instructions_M``: millions of instructions per variant;
 - ``per_sample_ratio``: snow / Principled, the shading cost per sample without the fixed
   per-render work (scene sync, the world's importance map) that dilutes the timed ratio;
+- ``reference_over_snow``: the Real-Snow-style Principled snow (bench.shader._reference_snow)
+  over the Snow material: the lead over what a user would otherwise pick;
 - ``parts_M``: what each part costs (snow minus snow without it) and ``above_principled_M``;
 - ``switched_off``: what a user saves by turning a part off with its own control (Relief
   Strength 0, Glint Intensity 0: Cycles folds the part away) and the per-sample ratio left;
@@ -38,7 +40,7 @@ from scripts.common import ROOT
 
 TIMEOUT_S = 1800
 COLLECT = "*render_samples_full_pipeline*"
-BASELINES = ("principled", "snow")
+BASELINES = ("principled", "reference", "snow")
 NODE_FUNCTIONS = {"math": "ccl::svm_math(", "vector_math": "ccl::svm_vector_math("}
 _NAMED = re.compile(r"^c?fn=\((\d+)\)(?: (.*))?$")
 
@@ -111,6 +113,7 @@ def summarise(rows: dict[str, dict], samples: int, parts: dict[str, str]) -> dic
     return {
         "instructions_M": {v: round(n / 1e6, 1) for v, n in ir.items()},
         "per_sample_ratio": round(ir["snow"] / ir["principled"], 3),
+        "reference_over_snow": round(ir["reference"] / ir["snow"], 3),
         "above_principled_M": round((ir["snow"] - ir["principled"]) / 1e6, 1),
         "parts_M": {
             parts[v]: round((ir["snow"] - n) / 1e6, 1) for v, n in ir.items() if v in parts

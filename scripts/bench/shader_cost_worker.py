@@ -116,7 +116,7 @@ SWITCHES = {
     "relief_off": ("relief", {"relief_strength": 0.0}),
     "lit_glints_off": ("lit_glints", {"glint_intensity": 0.0}),
 }
-VARIANTS = ("principled", "snow", *SURGERY, *SWITCHES)
+VARIANTS = ("principled", "reference", "snow", *SURGERY, *SWITCHES)
 
 
 def prepare(scene_name: str, variant: str, size, samples: int) -> bpy.types.Object:
@@ -138,6 +138,8 @@ def apply_variant(obj: bpy.types.Object, variant: str) -> None:
         raise ValueError(f"unknown variant {variant!r}: one of {', '.join(VARIANTS)}")
     if variant == "principled":
         obj.data.materials[0] = bench_shader._principled(bpy)
+    elif variant == "reference":
+        obj.data.materials[0] = bench_shader._reference_snow(bpy)
     elif variant in SURGERY:
         SURGERY[variant][1](shader.group_node(obj.active_material).node_tree, obj)
     elif variant in SWITCHES:

@@ -958,12 +958,12 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
     b.section()
     edge = b.math("MULTIPLY", p["Grain Radius"], math.sqrt(sparkle.FACET_AREA_PER_R2))
     lattice = b.vmath("SCALE", frame.metres, scale=b.math("DIVIDE", 1.0, edge))
-    continuous = b.math(
+    continuous = b.math(  # log2(w / d_f) - LEVEL_BIAS = log2(w 2^-bias / d_f), at least 0
         "MAXIMUM",
         b.math(
-            "SUBTRACT",
-            b.math("LOGARITHM", b.math("DIVIDE", frame.pixel, edge), 2.0),
-            sparkle.LEVEL_BIAS,
+            "LOGARITHM",
+            b.math("MULTIPLY", frame.pixel, b.math("DIVIDE", 2.0**-sparkle.LEVEL_BIAS, edge)),
+            2.0,
         ),
         0.0,
     )
@@ -979,15 +979,10 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
         base,
         b.math("LESS_THAN", coin.outputs["Value"], b.math("SUBTRACT", continuous, base)),
     )
-    cell = b.vmath(
-        "MULTIPLY_ADD",
-        vec(b, level),
-        (0.0, 0.0, LEVEL_OFFSET),
-        b.vmath("FLOOR", b.vmath("SCALE", lattice, scale=b.math("POWER", 0.5, level))),
-    )
-    noise = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")
+    cell = b.vmath("FLOOR", b.vmath("SCALE", lattice, scale=b.math("POWER", 0.5, level)))
+    noise = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")  # level s hashes at W + s
     b.feed(noise.inputs["Vector"], cell)
-    noise.inputs["W"].default_value = SPARKLE_W
+    b.feed(noise.inputs["W"], b.math("ADD", level, SPARKLE_W))
     rnd = b.node("ShaderNodeSeparateColor")
     b.feed(rnd.inputs["Color"], noise.outputs["Color"])
     u1, u2, _u3 = rnd.outputs
@@ -1044,44 +1039,44 @@ def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
     alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
     alpha2 = b.math("MULTIPLY", alpha, alpha)
     alpha_f = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
-    cos_hn = b.vmath("DOT_PRODUCT", frame.half, normal)
     cos_nl = b.vmath("DOT_PRODUCT", normal, frame.light)
-    ggx = b.math(  # alpha^2 / (pi (1 + (alpha^2 - 1) c^2)^2), the constants folded
-        "DIVIDE",
-        b.math("DIVIDE", alpha2, math.pi),
-        b.square(b.math("MULTIPLY_ADD", b.square(cos_hn), b.math("SUBTRACT", alpha2, 1.0), 1.0)),
+    lobe = b.math(  # pi alpha_f^2 x share x alpha^2 / pi: constants, folded
+        "MULTIPLY",
+        b.math("MULTIPLY", b.square(alpha_f), p["Crystal Share"]),
+        b.math("MULTIPLY", alpha2, b.math("GREATER_THAN", cos_nl, 0.0)),
     )
-    g2 = b.math(
+    ggx = b.math(  # pi alpha_f^2 share D(H.N), D = alpha^2 / (pi (1 + (alpha^2 - 1) c^2)^2)
         "DIVIDE",
-        1.0,
-        b.math(
-            "ADD",
+        lobe,
+        b.square(
             b.math(
-                "ADD",
-                _smith_lambda(b, cos_nv, alpha2),
-                _smith_lambda(b, b.math("MAXIMUM", cos_nl, 1e-3), alpha2),
-            ),
-            1.0,
+                "MULTIPLY_ADD",
+                b.square(b.vmath("DOT_PRODUCT", frame.half, normal)),
+                b.math("SUBTRACT", alpha2, 1.0),
+                1.0,
+            )
         ),
     )
-    lobe = b.math(  # pi alpha_f^2 x share: constants, folded
-        "MULTIPLY", b.math("MULTIPLY", math.pi, b.square(alpha_f)), p["Crystal Share"]
-    )
-    lit = b.math(  # the sun above the surface and H above it (D needs H.N > 0)
-        "MULTIPLY", b.math("GREATER_THAN", cos_nl, 0.0), b.math("GREATER_THAN", cos_hn, 0.0)
-    )
-    mean = b.math(
-        "DIVIDE",
-        b.math("MULTIPLY", b.math("MULTIPLY", ggx, g2), b.math("MULTIPLY", lobe, lit)),
-        per_facet,
-    )
+    # G2 = 1 / (1 + Lambda(v) + Lambda(l)) = 2 / (s(v) + s(l)), s(c) = sqrt(1 - alpha^2 +
+    # alpha^2 / c^2) (Lambda = (s - 1) / 2: core.physical.smith_lambda)
+    sums = [
+        b.math(
+            "SQRT",
+            b.math(
+                "MULTIPLY_ADD", b.math("POWER", cos, -2.0), alpha2, b.math("SUBTRACT", 1.0, alpha2)
+            ),
+        )
+        for cos in (cos_nv, b.math("MAXIMUM", cos_nl, 1e-3))
+    ]
+    g2 = b.math("DIVIDE", 2.0, b.math("ADD", *sums))
+    mean = b.math("DIVIDE", b.math("MULTIPLY", ggx, g2), per_facet)  # lambda = N p
     b.section()
-    spread = b.math(  # sqrt(12 max(lambda - 1, 0)) (u2 - 1/2): a deviate of variance lambda - 1
-        "MULTIPLY",
-        b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", mean, 12.0, -12.0), 0.0)),
-        b.math("SUBTRACT", u2, 0.5),
+    # floor(lambda + u1 + sqrt(12 max(lambda - 1, 0)) (u2 - 1/2)): core.sparkle.count
+    spread = b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", mean, 12.0, -12.0), 0.0))
+    return b.math(
+        "FLOOR",
+        b.math("MULTIPLY_ADD", spread, b.math("SUBTRACT", u2, 0.5), b.math("ADD", mean, u1)),
     )
-    return b.math("FLOOR", b.math("ADD", b.math("ADD", mean, spread), u1))
 
 
 def _lamp_weight(b: NodeBuilder, p, frame: Frame, normal, facet, gain):
@@ -1311,14 +1306,6 @@ def _principled(b: NodeBuilder, p, normal, specular: float, albedo=None):
     b.feed(bsdf.inputs["Subsurface Scale"], p["Subsurface Radius"])
     b.feed(bsdf.inputs["Normal"], normal)
     return shader_brf.beyond_one(b, bsdf.outputs[0], colour, normal)  # the sun BRF's > 1
-
-
-def _smith_lambda(b: NodeBuilder, cos_n, alpha2):
-    """GGX Lambda(cos) = (sqrt(1 + alpha^2 (1/cos^2 - 1)) - 1) / 2 (core.physical.smith_lambda)."""
-    tan2 = b.math("SUBTRACT", b.math("POWER", cos_n, -2.0), 1.0)
-    return b.math(
-        "MULTIPLY_ADD", b.math("SQRT", b.math("MULTIPLY_ADD", alpha2, tan2, 1.0)), 0.5, -0.5
-    )
 
 
 def _physical_prisms(b: NodeBuilder, p, randoms, frame: Frame, sphere, gates, cone):
