@@ -1071,7 +1071,6 @@ def physical_preset(stem: str) -> dict:
         "base_color": rgb,
         "albedo_from_grains": 1.0,  # the graph computes the same colour from the grains
         "sun_brf": 1.0,
-        "glint_angle": PRODUCT_FACET_FLATNESS,  # the sparkles' facets (core.sparkle)
     }
     description = (
         f"{what}: grains of {radius * 1e3:g} mm, soot {soot:g} ppm, dust {dust:g} ppm; "
@@ -1094,10 +1093,6 @@ def _physical_text(preset: dict) -> str:
     if any(back[key] != value for key, value in preset["shading"].items()):
         raise ValueError(f"preset {preset['name']}: the file does not read back as written")
     return text
-
-
-#: The flatness of the products' ice facets, radians (the "Glint Angle" of the default preset)
-PRODUCT_FACET_FLATNESS = float(np.radians(0.25))
 
 
 def write_physical_presets(folder: str) -> list[str]:

@@ -998,10 +998,6 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
         b.math("MULTIPLY", count, per_facet),
         b.math("DIVIDE", b.vmath("DOT_PRODUCT", frame.view, frame.half), cos_nv),
     )
-    sun_fresnel = b.node("ShaderNodeFresnel")
-    b.feed(sun_fresnel.inputs["IOR"], p["Ice IOR"])
-    b.feed(sun_fresnel.inputs["Normal"], frame.half)
-    sun_weight = b.math("MULTIPLY", b.math("MULTIPLY", share, sun_fresnel.outputs["Fac"]), gain)
     lamp_facet = b.vmath(  # core.sparkle.lamp_facet: N + alpha (2 u - 1), normalised
         "NORMALIZE",
         b.vmath(
@@ -1011,15 +1007,22 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
             normal,
         ),
     )
-    lamp_weight = _lamp_weight(b, p, frame, (normal, cos_nv), lamp_facet, gain)
+    facet = b.vlerp(lamp_facet, frame.half, sun_hit)
+    fresnel = b.node("ShaderNodeFresnel")  # F(V.H) for the sun's facets, F(V.m) for the lamps'
+    b.feed(fresnel.inputs["IOR"], p["Ice IOR"])
+    b.feed(fresnel.inputs["Normal"], facet)
+    lamp_share = _lamp_share(b, p, frame, (normal, cos_nv), lamp_facet)
     b.section()
-    weight = b.math("MINIMUM", b.lerp(lamp_weight, sun_weight, sun_hit), 1.0)
-    return Sparkles(
-        weight=weight,
-        normal=b.vlerp(lamp_facet, frame.half, sun_hit),
-        mask=b.math("MINIMUM", share, 1.0),
-        level=level,
+    weight = b.math(
+        "MINIMUM",
+        b.math(
+            "MULTIPLY",
+            b.math("MULTIPLY", fresnel.outputs["Fac"], gain),
+            b.lerp(lamp_share, share, sun_hit),
+        ),
+        1.0,
     )
+    return Sparkles(weight=weight, normal=facet, mask=b.math("MINIMUM", share, 1.0), level=level)
 
 
 def _lattice_cuts(b: NodeBuilder, frame: Frame):
@@ -1079,16 +1082,13 @@ def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
     )
 
 
-def _lamp_weight(b: NodeBuilder, p, frame: Frame, normal, facet, gain):
-    """gain F(V.m) x "Crystal Share" for the lamps' facet m (``normal``: N, N.V); 0 where its
-    mirror direction R = 2 (V.m) m - V leaves below the surface ((V.m)(m.N) > (N.V) / 2 fails:
-    a dark speck) or where m lies within three lobe widths of the bound sun's H (those facets
-    are counted)."""
+def _lamp_share(b: NodeBuilder, p, frame: Frame, normal, facet):
+    """ "Crystal Share" for the lamps' facet m (``normal``: N, N.V), its weight over gain F(V.m);
+    0 where its mirror direction R = 2 (V.m) m - V leaves below the surface ((V.m)(m.N) >
+    (N.V) / 2 fails: a dark speck) or where m lies within three lobe widths of the bound sun's
+    H (those facets are counted)."""
     normal, cos_nv = normal
     b.section()
-    fresnel = b.node("ShaderNodeFresnel")
-    b.feed(fresnel.inputs["IOR"], p["Ice IOR"])
-    b.feed(fresnel.inputs["Normal"], facet)
     seen = b.math(
         "GREATER_THAN",
         b.math(
@@ -1103,12 +1103,7 @@ def _lamp_weight(b: NodeBuilder, p, frame: Frame, normal, facet, gain):
         b.vmath("DOT_PRODUCT", facet, frame.half),
         b.math("COSINE", b.math("MULTIPLY", p["Glint Angle"], SUN_FACETS_COUNTED)),
     )
-    gates = b.math("MULTIPLY", seen, uncounted)
-    return b.math(
-        "MULTIPLY",
-        b.math("MULTIPLY", fresnel.outputs["Fac"], b.math("MULTIPLY", gain, p["Crystal Share"])),
-        gates,
-    )
+    return b.math("MULTIPLY", b.math("MULTIPLY", seen, uncounted), p["Crystal Share"])
 
 
 def _sparkle_closure(b: NodeBuilder, p, sparkles: Sparkles, albedo):
