@@ -44,31 +44,31 @@ _LENGTH = {"unit": "LENGTH"}
 #: blender.scene.SurfaceSettings: the height field (core.terrain.height_field for the Thesis
 #: type, core.snowfield for the others)
 TERRAIN_FIELDS = (
-    _row("surface_type", "Surface Type", "Which snow: the thesis field or a measured kind",
+    _row("surface_type", "Surface Type", "Which kind of snow surface to build",
          items=tuple((k, snowfield.LABELS[k], snowfield.DESCRIPTIONS[k])
                      for k in snowfield.TYPES)),
-    _row("resolution", "Resolution", "Vertices per side of the square grid", min=2, max=2048,
-         soft_min=16, soft_max=1024),
-    _row("size", "Size", "Side length of the square surface in metres", min=0.01, max=1e4,
+    _row("resolution", "Resolution", "How finely the surface is built (vertices per side)",
+         min=2, max=2048, soft_min=16, soft_max=1024),
+    _row("size", "Size", "Side length of the square surface, in meters", min=0.01, max=1e4,
          soft_min=0.5, soft_max=100.0, **_LENGTH),
-    _row("amplitude", "Amplitude", "Height of the random bumps before smoothing (metres)",
+    _row("amplitude", "Bump Height", "Height of the random bumps before smoothing, in meters",
          min=0.0, max=100.0, soft_max=2.0, **_LENGTH),
-    _row("smooth_passes", "Smoothing", "Number of 3x3 box-filter passes over the heights",
+    _row("smooth_passes", "Smoothing", "How many times the bumps are smoothed (passes)",
          min=0, max=256, soft_max=32),
-    _row("seed", "Seed", "Random seed of the heights and of the crystal facing vectors", min=0),
-    _row("drift_amplitude", "Drift Height", "Height of metre-scale drifts (metres; 0 = thesis)",
+    _row("seed", "Seed", "Another number gives other bumps and crystals (no unit)", min=0),
+    _row("drift_amplitude", "Drift Height", "Height of meter-scale drifts, in meters (0: none)",
          min=0.0, max=100.0, soft_max=2.0, **_LENGTH),
-    _row("drift_scale", "Drift Size", "Feature size of the drifts in metres", min=0.01,
+    _row("drift_scale", "Drift Size", "Size of the drifts, in meters", min=0.01,
          max=1e4, soft_max=20.0, **_LENGTH),
     _row("wind_direction", "Wind Direction",
-         "Where the wind blows to, counter-clockwise from +X (wind-packed, sastrugi)",
+         "Where the wind blows to, in degrees counterclockwise from +X (wind-packed, sastrugi)",
          min=-360.0, max=360.0, unit="ANGLE"),
     _row("feature_size", "Feature Size", "Ripple wavelength, sastrugi spacing, sun-cup "
-         "diameter or swell wavelength (0: the type's default)", min=0.0, max=100.0,
+         "diameter or swell wavelength, in meters (0: the type's default)", min=0.0, max=100.0,
          soft_max=5.0, **_LENGTH),
-    _row("relief", "Relief", "Drift or sastrugi height, sun-cup depth or swell height "
-         "(0: the type's default)", min=0.0, max=10.0, soft_max=0.5, **_LENGTH),
-    _row("age", "Age", "Days since the snowfall: fresh powder's finest grains round off",
+    _row("relief", "Relief Height", "Drift or sastrugi height, sun-cup depth or swell height, "
+         "in meters (0: the type's default)", min=0.0, max=10.0, soft_max=0.5, **_LENGTH),
+    _row("age", "Age", "Days since the snowfall: fresh powder's finest grains round off (days)",
          min=0.0, max=365.0, soft_max=30.0),
 )  # fmt: skip
 
@@ -78,23 +78,28 @@ DEFAULT_REFERENCE_RADIUS = DEFAULT_CURVATURE.reference_radius or 0.1
 
 #: core.surface.CurvatureSettings (SurfaceSettings.curvature)
 CURVATURE_FIELDS = (
-    _row("curvature_method", "Method", "How the mean curvature kH is computed",
+    _row("curvature_method", "Curvature Method", "How the curvature of the mesh is measured",
          "curvature.method", items=(
-             ("meyer", "Cotangent (Meyer)", "Discrete Laplace-Beltrami, Meyer et al. 2002"),
-             ("quadric", "Quadric Fit", "Least-squares quadric fit to the nearest vertices"),
+             ("meyer", "Cotangent (Meyer)",
+              "From each vertex's ring of faces (Meyer et al. 2002): fast"),
+             ("quadric", "Quadric Fit",
+              "A smooth surface fitted to the nearest vertices: calmer on noisy meshes"),
          )),
-    _row("neighbours", "Neighbours", "Vertices in each quadric fit, the vertex included",
+    _row("neighbours", "Fit Vertices", "How many vertices each Quadric Fit uses, the vertex itself "
+         "included (vertices)",
          "curvature.neighbours", min=MIN_NEIGHBOURS, max=64, soft_max=32),
-    _row("normalisation", "Normalise", "How kH (1/m) is scaled to k in [-1, 1]", None,
+    _row("normalisation", "Curvature Scale", "What counts as fully curved", None,
          default="PERCENTILE" if DEFAULT_CURVATURE.reference_radius is None else "RADIUS",
          items=(
-             ("PERCENTILE", "Automatic", "Scale by a percentile of |kH| over the mesh"),
-             ("RADIUS", "Reference Radius", "k = 1 for a hollow of the given radius"),
+             ("PERCENTILE", "Automatic",
+              "The most curved parts of each mesh count as fully curved"),
+             ("RADIUS", "Reference Radius", "A hollow of the given radius counts as fully curved"),
          )),
-    _row("percentile", "Percentile", "Percentile of |kH| that maps to |k| = 1",
+    _row("percentile", "Percentile",
+         "Share of the mesh less curved than what counts as fully curved (percent)",
          "curvature.percentile", min=1.0, max=100.0, soft_min=50.0),
     _row("reference_radius", "Reference Radius",
-         "Radius of a hollow that counts as fully concave", None,
+         "Radius of a hollow that counts as fully curved, in meters", None,
          default=DEFAULT_REFERENCE_RADIUS, min=1e-4, max=1e3, soft_max=2.0, **_LENGTH),
 )  # fmt: skip
 
@@ -102,32 +107,34 @@ SURFACE_FIELDS = TERRAIN_FIELDS + CURVATURE_FIELDS
 
 #: core.cover.CoverSettings, and how the covers are grouped
 COVER_FIELDS = (
-    _row("depth", "Depth", "Snow thickness away from the edges (vertical)", min=1e-4,
+    _row("depth", "Depth", "Snow thickness away from the edges, in meters (vertical)", min=1e-4,
          soft_max=2.0, **_LENGTH),
     _row("angle", "Coverage Angle",
-         "Faces whose normal is within this angle of straight up get snow: the cover's edge "
-         "and the middle of Apply Snow's soft coverage edge", min=0.0, max=89.0,
+         "Faces sloped less than this get snow, in degrees from flat: the cover's edge and the "
+         "middle of Apply Snow's soft coverage edge", min=0.0, max=89.0,
          unit="ANGLE"),
     _row("falloff", "Edge Falloff", "Distance from the edge of the cover over which the snow "
-         "thins to nothing (0: a sharp edge)", min=0.0, soft_max=1.0, **_LENGTH),
-    _row("noise_amplitude", "Noise", "Seeded drifts added to the depth (plus or minus this)",
+         "thins to nothing, in meters (0: a sharp edge)", min=0.0, soft_max=1.0, **_LENGTH),
+    _row("noise_amplitude", "Noise Height", "Drifts added to the depth, plus or minus this, in "
+         "meters",
          min=0.0, soft_max=0.5, **_LENGTH),
-    _row("noise_scale", "Noise Scale", "Size of the largest drifts", min=1e-3, soft_max=5.0,
-         **_LENGTH),
-    _row("top_type", "Top", "The relief of the cover's top: the drift noise alone, or a "
+    _row("noise_scale", "Noise Size", "Size of the largest drifts, in meters", min=1e-3,
+         soft_max=5.0, **_LENGTH),
+    _row("top_type", "Top Surface", "The relief of the cover's top: the drift noise alone, or a "
          "measured snow surface type added to it", items=(
-             ("noise", "Drift Noise", "Seeded drifts only (Noise, Noise Scale)"),
+             ("noise", "Drift Noise", "Drifts only (Noise Height, Noise Size)"),
              *((k, snowfield.LABELS[k], snowfield.DESCRIPTIONS[k])
                for k in snowfield.TILEABLE))),
     _row("wind_direction", "Wind Direction",
-         "Where the wind blows to, counter-clockwise from +X (a wind-packed or sastrugi top)",
+         "Where the wind blows to, in degrees counterclockwise from +X (a wind-packed or "
+         "sastrugi top)",
          min=-360.0, max=360.0, unit="ANGLE"),
-    _row("resolution", "Resolution",
-         "Edge length of the snow mesh, whatever the density of the input; 0: Auto, the "
+    _row("resolution", "Mesh Spacing",
+         "Edge length of the snow mesh in meters, whatever the density of the input; 0: Auto, the "
          f"finest within {AUTO_VERTICES:,} vertices per object (the report says what it "
          "chose)", min=0.0,
          soft_max=0.5, **_LENGTH),
-    _row("seed", "Seed", "Random seed of the drifts and crystals (same seed, same snow)", min=0),
+    _row("seed", "Seed", "Another number gives other drifts and crystals (no unit)", min=0),
     _row("sky_occlusion", "Sky Occlusion",
          "No snow where anything in the scene is above (under a table, under other objects)"),
     _row("joined", "Joined", "One cover object for all selected objects instead of one each",
@@ -147,14 +154,14 @@ APPLY_FIELDS = (
              ("COVERAGE", "Snow Coverage", "Mix the snow over each object's own material where "
               "snow lies: faces up to the Coverage Angle (a soft edge) and open to the sky"),
              ("REPLACE", "Replace", "Give the objects the Snow material instead of their own"),
-             ("KEEP_COLOR", "Keep Base Color", "Replace, with each object's own colour "
-              "(Principled Base Color or viewport colour) as the snow's, in a Snow material "
+             ("KEEP_COLOR", "Keep Base Color", "Replace, with each object's own color "
+              "(Principled Base Color or viewport color) as the snow's, in a Snow material "
               "of its own"),
          )),
     _row("coverage_softness", "Edge Softness", "Slope range over which the snow fades into "
-         "the object's own material, centred on the Coverage Angle (0: a sharp edge)", None,
+         "the object's own material, in degrees around the Coverage Angle (0: a sharp edge)", None,
          default=COVERAGE_SOFTNESS, min=0.0, max=90.0, unit="ANGLE"),
-    _row("coverage_mask", "Coverage Mask", "Optional point attribute (float or colour, 0 to 1) "
+    _row("coverage_mask", "Coverage Mask", "Optional point attribute (float or color, 0 to 1) "
          "painted on the meshes: the snow coverage is multiplied by it", None, default=""),
     _row("follow_animation", "Follow Animation", "Keep curvature and coverage current as the "
          "mesh moves (armature, shape keys): a Geometry Nodes modifier recomputes them in "
@@ -166,18 +173,23 @@ APPLY_FIELDS = (
 BLOOM_FIELDS = (
     _row("bloom_mode", "Bloom", "How sparkles bloom in the compositor", None,
          default="gaussian", items=(
-             ("gaussian", "Gaussian", "Four Gaussian blurs of the sparkle pass (thesis)"),
+             ("gaussian", "Gaussian",
+              "Four Gaussian blurs of the sparkle pass (the original model's)"),
              ("glare", "Glare", "Blender's Glare node on the sparkle pass"),
              ("off", "Off", "No bloom"),
          )),
-    _row("bloom_strength", "Strength", "Scale of the bloom added to the image", "strength",
+    _row("bloom_strength", "Strength", "How much bloom is added to the image (a multiplier, no "
+         "unit)", "strength",
          min=0.0, max=1e3, soft_max=10.0),
     _row("bloom_weights", "Weights",
-         "Weights of the 5, 11, 21 and 41 px Gaussians (at 1080 px image height)", "weights",
+         "Weights of the 5, 11, 21 and 41 pixel blurs at 1080 pixels image height (no unit)",
+         "weights",
          min=0.0, max=1e3, soft_max=2.0),
-    _row("bloom_size", "Size", "Scale of the blur sizes (1 = the thesis kernels)", "size_scale",
+    _row("bloom_size", "Blur Scale", "Scale of the blur sizes (a multiplier, no unit; 1: the "
+         "original blurs)", "size_scale",
          min=0.01, max=100.0, soft_max=4.0),
-    _row("bloom_threshold", "Threshold", "Sparkle radiance below which nothing blooms",
+    _row("bloom_threshold", "Threshold",
+         "Sparkle brightness below which nothing blooms (radiance, no unit)",
          "threshold", min=0.0, max=1e4, soft_max=200.0),
 )  # fmt: skip
 

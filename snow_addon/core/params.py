@@ -26,22 +26,39 @@ class Param:
     soft_max: float
     description: str
     subtype: str = "NONE"  # "NONE" | "FACTOR" | "ANGLE" | "DISTANCE" | "COLOR"
+    label: str = ""  # the UI name ("": the socket name, which stays the saved-file contract)
+
+    @property
+    def name(self) -> str:
+        """The name the panels show."""
+        return self.label or self.socket
 
 
-def _f(key, socket, panel, default, lo, hi, soft=None, desc="", subtype="NONE"):
+def _f(key, socket, panel, default, lo, hi, soft=None, desc="", subtype="NONE", label=""):
     smin, smax = soft if soft else (lo, hi)
-    return Param(key, socket, panel, "float", float(default), lo, hi, smin, smax, desc, subtype)
+    return Param(
+        key, socket, panel, "float", float(default), lo, hi, smin, smax, desc, subtype, label
+    )
 
 
-def _c(key, socket, panel, default, desc):
-    return Param(key, socket, panel, "color", tuple(default), 0.0, 10.0, 0.0, 1.0, desc, "COLOR")
+def _c(key, socket, panel, default, desc, label=""):
+    return Param(
+        key, socket, panel, "color", tuple(default), 0.0, 10.0, 0.0, 1.0, desc, "COLOR", label
+    )
 
 
 _DEG = math.radians
 
 PARAMS: tuple[Param, ...] = (
     # -- base shading
-    _c("base_color", "Base Color", "Shading", (0.92, 0.94, 0.97), "Diffuse albedo of the snow"),
+    _c(
+        "base_color",
+        "Base Color",
+        "Shading",
+        (0.92, 0.94, 0.97),
+        "Color of the snow in diffuse light (linear RGB)",
+        label="Snow Color",
+    ),
     _f(
         "rough_diffuse",
         "Rough Diffuse",
@@ -50,8 +67,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "Micro-occlusion of the rough surface (Oren-Nayar roughness): darkens grazing views",
+        "How much the rough snow shadows itself, darkening grazing views (0 to 1)",
         "FACTOR",
+        label="Roughness",
     ),
     _f(
         "roughness_noise",
@@ -61,7 +79,7 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "How much a subdued noise varies the micro-occlusion over the surface",
+        "How much a soft noise varies the roughness over the surface (0 to 1)",
         "FACTOR",
     ),
     _f(
@@ -72,60 +90,63 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         2.0,
         (0.0, 1.0),
-        "Brightens crystals that stick out of their neighbourhood (reads snow_relative_height)",
+        "Brightens the bumps of a snow surface that stand above their neighborhood (0 to 2)",
         "FACTOR",
+        label="Bump Brightening",
     ),
     # -- in-scattering, concave side (thesis 3.2.3, Figure 17)
     _f(
         "mu",
         "Mu",
-        "In-scattering",
+        "In-Scattering",
         0.5,
         0.01,
         1.0,
         None,
-        "Centre of the in-scattering bell curve, in normalised curvature k",
+        "How deep a hollow glows most, as a share of the deepest hollow (0 to 1)",
     ),
     _f(
         "sigma",
         "Sigma",
-        "In-scattering",
+        "In-Scattering",
         0.05,
         1e-4,
         1.0,
         (0.005, 0.2),
-        "Width of the bell curve (acts as a variance, in k squared)",
+        "How wide the glow of hollows spreads around Mu (a width, no unit)",
     ),
     _f(
         "epsilon",
         "Epsilon",
-        "In-scattering",
+        "In-Scattering",
         -0.4,
         -2.0,
         1.0,
         (-1.0, 0.0),
-        "Quadratic suppression of deep valleys; less negative moves the fall-off outwards",
+        "How strongly deep valleys darken: more negative darkens more (no unit)",
     ),
     _f(
         "floor",
         "Floor",
-        "In-scattering",
+        "In-Scattering",
         0.0,
         0.0,
         1.0,
         None,
-        "Lowest in-scattering factor: 0 reproduces the thesis's black pits",
+        "The darkest a valley may get (0 to 1; 0 lets the deepest pits go black)",
         "FACTOR",
+        label="Darkest Valley",
     ),
     _f(
         "relative_suppression",
         "Relative Suppression",
-        "In-scattering",
+        "In-Scattering",
         0.0,
         0.0,
         1.0,
         None,
-        "0: absolute suppression (thesis); 1: relative, never below 1 (the thesis's fix)",
+        "On: hollows glow but valleys never get darker than plain snow. Off: deep valleys "
+        "darken, as in the original model (on or off)",
         "FACTOR",
     ),
     # -- subsurface translucency, convex side (Figure 18)
@@ -137,7 +158,8 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         20.0,
         (0.0, 5.0),
-        "Strength of the subsurface translucency",
+        "How strongly light shines through thin crests with the sun behind them (no unit)",
+        label="Translucency",
     ),
     _f(
         "beta",
@@ -147,7 +169,8 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         64.0,
         (0.5, 16.0),
-        "Exponent on (1 - V.L)/2: how tightly the effect needs the sun behind the snow",
+        "How directly the sun must be behind the snow for crests to glow: higher is tighter "
+        "(an exponent, no unit)",
     ),
     _f(
         "gamma",
@@ -157,14 +180,15 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         8.0,
         (0.1, 4.0),
-        "Exponent on |k|: how much stronger sharp crests are than gentle ones",
+        "How much more sharp crests glow than gentle ones (an exponent, no unit)",
     ),
     _c(
         "subsurface_color",
         "Subsurface Color",
         "Subsurface",
         (0.12, 0.05, 0.0),
-        "Subtracted from the albedo on convex parts (red and green out, so blue stays)",
+        "Color taken out of glowing crests, so the light through them turns blue (linear RGB)",
+        label="Translucency Tint",
     ),
     # -- glitter (thesis 3.2.1)
     _f(
@@ -175,7 +199,7 @@ PARAMS: tuple[Param, ...] = (
         _DEG(0.05),
         _DEG(20.0),
         (_DEG(0.5), _DEG(8.0)),
-        "Half-angle of the cone a crystal's facet must be within",
+        "How far a crystal may face away from the mirror direction and still sparkle (degrees)",
         "ANGLE",
     ),
     _f(
@@ -186,9 +210,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1e4,
         (0.0, 500.0),
-        "Lit glints: gain on the ice facets' Fresnel reflection of the lights (1 = ice; the "
-        "snow under a sparkle gives up what the facet reflects). Thesis glints: the sparkle's "
-        "HDR radiance (far above 1)",
+        "Brightness of the sparkles: 1 is the reflection of real ice (a multiplier, no unit; "
+        "with Stylized Sparkles their brightness, far above 1)",
+        label="Sparkle",
     ),
     _f(
         "crystal_density",
@@ -198,7 +222,7 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1e7,
         (100.0, 2e5),
-        "Crystals per square metre of surface (independent of mesh resolution)",
+        "Crystals per square meter of surface, whatever the mesh resolution (per m²)",
     ),
     _f(
         "crystal_lod",
@@ -208,9 +232,10 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         16.0,
         (0.0, 4.0),
-        "Smallest crystal on screen, in pixels: farther crystals merge into larger ones with "
-        "the same sparkles per m^2 and energy, so distant snow neither flickers nor loses its "
-        "glitter (0: true size always)",
+        "Smallest size a crystal draws at on screen, in pixels: farther crystals merge into "
+        "larger ones with as many sparkles, so distant snow keeps its glitter and does not "
+        "flicker (0: true size always)",
+        label="Smallest Crystal",
     ),
     _f(
         "crystal_share",
@@ -220,8 +245,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "Share of crystals that can sparkle at all",
+        "Share of the crystals that can sparkle at all (0 to 1)",
         "FACTOR",
+        label="Sparkling Share",
     ),
     _f(
         "prism_angle_min",
@@ -231,8 +257,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         math.pi,
         None,
-        "Smallest V-L angle at which crystals act as prisms",
+        "Smallest angle between the view and the sun at which sparkles take colors (degrees)",
         "ANGLE",
+        label="Color Angle Min",
     ),
     _f(
         "prism_angle_max",
@@ -242,8 +269,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         math.pi,
         None,
-        "Largest V-L angle at which crystals act as prisms",
+        "Largest angle between the view and the sun at which sparkles take colors (degrees)",
         "ANGLE",
+        label="Color Angle Max",
     ),
     _f(
         "prism_share",
@@ -253,8 +281,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "Share of sparkles in the prism range that take a colour",
+        "Share of the sparkles that show rainbow colors with the sun ahead (0 to 1)",
         "FACTOR",
+        label="Sparkle Color",
     ),
     _f(
         "prism_saturation",
@@ -264,8 +293,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "Saturation of the prism colours",
+        "Saturation of the sparkles' rainbow colors (0 to 1)",
         "FACTOR",
+        label="Color Saturation",
     ),
     _f(
         "half_vector_rule",
@@ -275,9 +305,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "Which facets the glint mask and the Thesis glints pick: 0 the thesis rule (facet "
-        "towards the eye); 1 facet along the half vector (sparkles follow the sun). Lit glints "
-        "always pick by the half vector of each light",
+        "On: stylized sparkles show where a crystal mirrors the sun into the camera, so they "
+        "follow the sun. Off: where a crystal faces the camera, as in the original model. Lit "
+        "sparkles always mirror each light (on or off)",
         "FACTOR",
     ),
     _f(
@@ -288,42 +318,43 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "0: lit glints, the lights' reflections in the ice facets (shadowed, any lamp, energy "
-        "kept); 1: the thesis's stylised unlit sparkles of constant radiance, also in shadow",
+        "On: the original model's stylized sparkles, of one brightness, that also shine in "
+        "shadow. Off: sparkles that reflect the lights, shadowed and from any lamp (on or off)",
         "FACTOR",
+        label="Stylized Sparkles",
     ),
     # -- micro relief (thesis 3.2.2)
     _f(
         "relief_strength",
         "Relief Strength",
-        "Micro relief",
+        "Micro Relief",
         1.0,
         0.0,
         10.0,
         (0.0, 3.0),
-        "Height of the micro relief: 1 = the measured roughness of snow (core.snowfield); "
-        "0 turns the relief off, and Cycles then skips it (a faster render)",
+        "Height of the fine relief: 1 is the measured roughness of snow; 0 turns the relief "
+        "off and renders faster (a multiplier, no unit)",
     ),
     _f(
         "relief_scale",
         "Relief Scale",
-        "Micro relief",
+        "Micro Relief",
         5.0,
         0.01,
         1e4,
         (0.5, 100.0),
-        "1 / longest wave of the micro relief, 1/m, on meshes that carry none of the snow's "
-        "texture (a Snow Surface hands its own band over)",
+        "Waves per meter of the fine relief's longest wave, on meshes without a snow "
+        "texture of their own (per meter; a snow surface brings its own)",
     ),
     _f(
         "displacement",
         "Displacement",
-        "Micro relief",
+        "Micro Relief",
         0.0,
         0.0,
         0.1,
         (0.0, 0.02),
-        "RMS height of a true displacement by the relief in metres (Cycles; 0 = bump only)",
+        "Height of a true displacement by the fine relief, in meters (Cycles; 0: bump only)",
         "DISTANCE",
     ),
     # -- physical mode (docs/calibration.md; optics in core/physical.py)
@@ -335,8 +366,8 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "0: the thesis's empirical model; 1: physically based (subsurface snow, Fresnel ice "
-        "facets, prism colours from the dispersion of ice); between: a blend",
+        "On: physically based snow (light scattered inside the snow, ice facets, rainbow "
+        "colors from the dispersion of ice). Off: the empirical model (on or off)",
         "FACTOR",
     ),
     _c(
@@ -344,8 +375,8 @@ PARAMS: tuple[Param, ...] = (
         "Snow Albedo",
         "Physical",
         (0.970, 0.986, 0.998),
-        "Albedo of the snowpack (physical mode), linear sRGB of the spectral albedo of fine "
-        "grains: 0.997, 0.986, 0.967 at 450, 550, 650 nm",
+        "Color of the snowpack in Physical Mode, fine grains by default (linear RGB)",
+        label="Physical Snow Color",
     ),
     _f(
         "subsurface_radius",
@@ -355,9 +386,10 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         0.5,
         (0.0, 0.1),
-        "How far light travels inside the snow before it leaves (physical mode, Burley "
-        "subsurface), metres: the transport mean free path, millimetres to centimetres",
+        "How far light travels inside the snow before it leaves, in meters (Physical Mode; "
+        "millimeters to centimeters)",
         "DISTANCE",
+        label="Scattering Distance",
     ),
     _f(
         "ice_ior",
@@ -367,8 +399,8 @@ PARAMS: tuple[Param, ...] = (
         1.0,
         2.0,
         (1.2, 1.4),
-        "Refractive index of ice: the Fresnel reflectance of the crystal facets (F0 = 0.018 at "
-        "1.31) and the snow's specular layer",
+        "Refractive index of ice: how strongly the crystal facets reflect (no unit; ice is 1.31)",
+        label="Ice Refraction",
     ),
     _f(
         "facet_roughness",
@@ -378,8 +410,8 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "How widely the crystal facets tilt from the surface normal (GGX roughness; alpha = "
-        "roughness^2): the mean of the sparkles is the smooth specular lobe of this roughness",
+        "How widely the crystal facets tilt away from the surface; the sparkles average to a "
+        "soft highlight of this roughness (0 to 1)",
         "FACTOR",
     ),
     _f(
@@ -390,9 +422,10 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "Share of prism crystals that refract through a 90-degree wedge (colours near a V-L "
-        "angle of 134 degrees) instead of a 60-degree one (near 158 degrees)",
+        "Share of the colored crystals that split light through a right-angle edge (colors "
+        "nearer the sun) instead of a 60-degree one (0 to 1)",
         "FACTOR",
+        label="Right-Angle Prisms",
     ),
     # -- physical snow (core.snow_optics: radiative transfer of the snowpack)
     _f(
@@ -403,10 +436,10 @@ PARAMS: tuple[Param, ...] = (
         0.02e-3,
         5e-3,
         (0.05e-3, 1.5e-3),
-        "Optical radius of the snow grains, metres (3 V / S: 0.05 mm fresh powder to 1.5 mm "
-        "old coarse snow); radiative transfer (core.snow_optics) turns it, with the soot and "
-        "dust, into the snow's albedo and the sun's directional reflectance",
+        "Size of the snow grains, in meters: 0.05 mm for fresh powder to 1.5 mm for old "
+        "coarse snow. Larger grains make grayer snow with Color From Grains",
         "DISTANCE",
+        label="Grain Size",
     ),
     _f(
         "soot_ppm",
@@ -416,8 +449,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         10.0,
         (0.0, 1.0),
-        "Black carbon in the snow, ppm by mass (0.01-0.1 clean to polluted, above 0.3 dirty): "
-        "greys the albedo at every wavelength",
+        "Soot in the snow, in parts per million by mass (ppm): 0.01 to 0.1 clean to polluted, "
+        "above 0.3 dirty; grays the snow with Color From Grains",
+        label="Soot",
     ),
     _f(
         "dust_ppm",
@@ -427,8 +461,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         10000.0,
         (0.0, 1000.0),
-        "Mineral dust in the snow, ppm by mass (spring snow 10-1000): absorbs blue most, "
-        "browns the albedo",
+        "Mineral dust in the snow, in parts per million by mass (ppm): 10 to 1000 in spring "
+        "snow; browns the snow with Color From Grains",
+        label="Dust",
     ),
     _f(
         "albedo_from_grains",
@@ -438,9 +473,10 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "0: the snow colours are Base Color and Snow Albedo; 1: both are the albedo of Grain "
-        "Radius, Soot and Dust from radiative transfer (blender.shader_brf); between: a blend",
+        "On: the snow's colors come from Grain Size, Soot and Dust. Off: they are Snow Color "
+        "and Physical Snow Color (on or off)",
         "FACTOR",
+        label="Color From Grains",
     ),
     _f(
         "sun_brf",
@@ -450,11 +486,21 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "0: the thesis's look (Oren-Nayar micro-occlusion, retro-reflecting); 1: real snow's "
-        "reflectance of the sun from radiative transfer (forward scattering, Kokhanovsky and "
-        "Breon 2012), both modes; between: a blend",
+        "On: the snow reflects the sun as real snow does, brightest towards a low sun ahead. "
+        "Off: the original model's rough, back-reflecting look (on or off)",
         "FACTOR",
+        label="Real Sun Reflection",
     ),
+)
+
+#: The on/off choices: float sockets (0 or 1; EEVEE never recompiles) drawn as checkboxes.
+TOGGLES: tuple[str, ...] = (
+    "physical_mode",
+    "thesis_glints",
+    "half_vector_rule",
+    "relative_suppression",
+    "albedo_from_grains",
+    "sun_brf",
 )
 
 #: Debug output selector values (socket "Debug Output"): emission of one term.

@@ -37,14 +37,14 @@ TILEABLE = tuple(k for k in TYPES if k != "thesis")
 #: the types whose forms follow the wind direction
 WIND_TYPES = ("wind_packed", "sastrugi")
 LABELS = {
-    "thesis": "Thesis",
-    "fresh": "Fresh powder",
-    "wind_packed": "Wind-packed",
+    "thesis": "Smoothed Noise",
+    "fresh": "Fresh Powder",
+    "wind_packed": "Wind-Packed",
     "sastrugi": "Sastrugi",
     "melt": "Melt",
 }
 DESCRIPTIONS = {
-    "thesis": "The thesis field: uniform noise smoothed by box filters (one length scale)",
+    "thesis": "Random bumps smoothed by box filters, one length scale (the original model's)",
     "fresh": "Fresh snow without wind: a fine two-regime fractal texture on a gentle swell",
     "wind_packed": "Ripples and drifts across the wind, with steep lee faces",
     "sastrugi": "Sharp ridges along the wind, their steep edge facing it",
