@@ -492,8 +492,7 @@ def write_preset(path: str, fitted: dict) -> None:
     text = presets.dumps_preset(
         {
             "name": "Calibrated",
-            "description": "The empirical model fitted to path-traced physical snow "
-            "(scripts/calibrate.py)",
+            "description": "The empirical model fitted to path-traced physical snow",
             "shading": shading,
             "bloom": default["bloom"],
         }
@@ -1049,10 +1048,18 @@ PHYSICAL_LOOKS = {
         "Coarse melting snow with soot and dust",
     ),
 }
+#: the surface each look's snow lies in: (core.snowfield type, age in days)
+PHYSICAL_SURFACES = {
+    "fresh_powder": ("fresh", 0.0),
+    "settled": ("wind_packed", 3.0),
+    "old_coarse": ("melt", 30.0),
+    "dirty_spring": ("melt", 60.0),
+}
 PHYSICAL_HEADER = """\
 # Written by scripts/calibrate.py --physical-presets: the snow's albedo (white-sky, linear sRGB
-# under D65) from radiative transfer (core.snow_optics) for this grain size and impurity; the
-# other parameters take the defaults. Do not edit the colours by hand: change the snow instead.
+# under D65) from radiative transfer (core.snow_optics) for this grain size and impurity. A Snow
+# preset: it sets the snow only, and keeps the Light & Look preset's values. Do not edit the
+# colors by hand: change the snow instead.
 """
 
 
@@ -1074,20 +1081,30 @@ def physical_preset(stem: str) -> dict:
     }
     description = (
         f"{what}: grains of {radius * 1e3:g} mm, soot {soot:g} ppm, dust {dust:g} ppm; "
-        f"albedo {ref['visible_albedo']:.3f} (radiative transfer, core.snow_optics)"
+        f"albedo {ref['visible_albedo']:.3f}"
     )
-    return {"name": name, "description": description, "shading": shading}
+    surface_type, age = PHYSICAL_SURFACES[stem]
+    surface = {"surface_type": surface_type, "age": age}
+    return {
+        "name": name,
+        "description": description,
+        "axis": "snow",
+        "shading": shading,
+        "surface": surface,
+    }
 
 
 def _physical_text(preset: dict) -> str:
-    """The preset file of :func:`physical_preset`: only its own keys (the rest take the
-    defaults when it loads; none is an angle), checked by reading it back."""
+    """The preset file of :func:`physical_preset`: only its own keys (a Snow preset: the other
+    values stay as they are when it is applied; none is an angle), checked by reading it back."""
     lines = [PHYSICAL_HEADER.rstrip("\n"), f"schema = {presets.SCHEMA}"]
-    lines += [f"{key} = {json.dumps(preset[key])}" for key in ("name", "description")]
+    lines += [f"{key} = {json.dumps(preset[key])}" for key in ("name", "description", "axis")]
     lines += ["", "[shading]"]
     for key, value in preset["shading"].items():
         text = f"[{', '.join(repr(c) for c in value)}]" if isinstance(value, tuple) else repr(value)
         lines.append(f"{key} = {text}")
+    lines += ["", "[surface]"]
+    lines += [f"{key} = {json.dumps(value)}" for key, value in preset["surface"].items()]
     text = "\n".join(lines) + "\n"
     back = presets.parse_preset(text, preset["name"])["shading"]
     if any(back[key] != value for key, value in preset["shading"].items()):

@@ -170,7 +170,8 @@ class _Stepped:
     closed early).
 
     ``execute`` runs it to the end, the progress on the cursor. In the UI ``invoke`` runs one
-    stage per timer tick instead, so Escape cancels between stages (a stage is one core pass,
+    stage per timer tick instead, the status bar saying "Esc to cancel", so Escape cancels
+    between stages (a stage is one core pass,
     seconds on a million vertices): nothing has been written then, Edit Mode is restored.
     Headless (background) there is no event loop: ``invoke`` executes.
     """
@@ -192,6 +193,7 @@ class _Stepped:
         self._timer = wm.event_timer_add(0.0, window=context.window)
         wm.modal_handler_add(self)
         wm.progress_begin(0, 100)
+        context.workspace.status_text_set(f"{self.bl_label}: Esc to cancel")
         return {"RUNNING_MODAL"}
 
     def modal(self, context, event):
@@ -216,6 +218,7 @@ class _Stepped:
         wm = context.window_manager
         wm.event_timer_remove(self._timer)
         wm.progress_end()
+        context.workspace.status_text_set(None)
 
 
 # -- operators ------------------------------------------------------------------------------

@@ -3,23 +3,30 @@
 A preset file (schema 1)::
 
     schema = 1
-    name = "Low sun glitter"            # optional
-    description = "..."                 # optional
+    name = "Low Sun Glitter"            # optional
+    description = "..."                 # optional: the menu entry's tooltip
+    axis = "look"                       # optional: "snow" | "look" (none: a whole look)
     [shading]                           # keys of core.params; angles in DEGREES
     glint_angle = 3.0
-    base_color = [0.92, 0.94, 0.97]
-    [bloom]                             # optional: compositor bloom settings
+    [bloom]                             # optional ("look" or whole): compositor bloom settings
     mode = "gaussian"                   # "gaussian" | "glare" | "off"
     strength = 1.0
-    weights = [0.5, 0.25, 0.12, 0.06]
+    [surface]                           # optional ("snow" only): SURFACE_KEYS
+    surface_type = "fresh"
 
-Shading parameters a file leaves out take the thesis defaults (``core.params.defaults()``), so a
-preset is a complete look and applying presets in any order gives the same result. Bloom keys a
-file leaves out are not touched.
+Presets stack on two axes. A *Snow* preset (``axis = "snow"``) sets the snow itself: the keys
+of ``SNOW_KEYS`` (grains, impurities, colors) and the surface type and age. A *Light & Look*
+preset (``axis = "look"``) sets the rest: sparkle, relief, the model's terms, the bloom. Each
+sets only the keys it lists, so applying one keeps the other's values. A preset without an
+axis (the built-in Default and Thesis, and every user preset saved before the axes) is a whole
+look: the shading parameters it leaves out take the thesis defaults (``core.params.defaults()``).
+Bloom keys a file leaves out are not touched, and a bloom ``mode = "off"`` never removes the
+compositor's bloom (operators.apply_bloom).
 
 In memory (``load_preset`` / ``save_preset``) a preset is ``{"name": str, "description": str,
-"shading": {key: value}, "bloom": {key: value}}`` with angles in radians, the units of the
-node-group sockets. Everything here but ``user_preset_dir`` / ``user_presets`` works without bpy.
+"axis": str, "shading": {key: value}, "bloom": {key: value}, "surface": {key: value}}`` with
+angles in radians, the units of the node-group sockets. Everything here but
+``user_preset_dir`` / ``user_presets`` works without bpy.
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ import tomllib
 from collections.abc import Iterable
 from pathlib import Path
 
-from .core import bloom, filenames, params
+from .core import bloom, filenames, params, snowfield
 
 SCHEMA = 1
 MAX_BYTES = 64 * 1024
@@ -41,7 +48,22 @@ SUFFIX = ".toml"
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "presets"
 #: Fallback user folder, below Blender's user scripts folder, when not running as an extension.
 LEGACY_USER_DIR = "presets/snow_illumination"
-_TOP_KEYS = ("schema", "name", "description", "shading", "bloom")
+_TOP_KEYS = ("schema", "name", "description", "axis", "shading", "bloom", "surface")
+#: the preset axes: "snow" (the snow itself), "look" (light and look), "" (a whole look)
+AXES = ("snow", "look", "")
+#: the shading parameters of the snow itself (a Snow preset's, and no Light & Look preset's)
+SNOW_KEYS = (
+    "base_color",
+    "snow_albedo",
+    "grain_radius",
+    "soot_ppm",
+    "dust_ppm",
+    "albedo_from_grains",
+    "physical_mode",
+    "sun_brf",
+)
+#: what a Snow preset sets of the surface settings (new surfaces, the active one, the cover)
+SURFACE_KEYS = ("surface_type", "age")
 #: [shading] keys of presets saved before the keys were made the snake case of their sockets:
 #: old key -> current key. Read (and rewritten on the next save) as the current key.
 RENAMED_KEYS = {
@@ -78,27 +100,91 @@ def parse_preset(text: str, source: str = "<preset>") -> dict:
         )
     file_shading = _migrated(_table(data, "shading", source), source)
     shading = {key: _from_file(key, value, source) for key, value in file_shading.items()}
-    return {
-        "name": _text(data, "name", source),
-        "description": _text(data, "description", source),
-        "shading": _checked({**params.defaults(), **shading}, source),
-        "bloom": validate_bloom(_table(data, "bloom", source), source),
-    }
+    return validate_preset({**data, "shading": shading}, source, schema_checked=True)
 
 
-def validate_preset(values: dict, source: str = "<preset>") -> dict:
-    """Check an in-memory preset (as ``parse_preset`` returns); return a normalised copy."""
+def validate_preset(values: dict, source: str = "<preset>", schema_checked=False) -> dict:
+    """Check an in-memory preset (as ``parse_preset`` returns); return a normalised copy: a
+    whole look (no axis) completed with the thesis defaults, an axis preset as it is."""
     if not isinstance(values, dict):
         raise ValueError(f"{source}: a preset is a dict, got {type(values).__name__}")
-    unknown = sorted(set(values) - {"name", "description", "shading", "bloom"})
+    allowed = set(_TOP_KEYS) - ({"schema"} if not schema_checked else set())
+    unknown = sorted(set(values) - allowed)
     if unknown:
         raise ValueError(f"{source}: unknown key '{unknown[0]}'")
+    axis = values.get("axis", "")
+    if axis not in AXES:
+        raise ValueError(
+            f'{source}: \'axis\' must be "snow" or "look" (or left out for a '
+            f"whole look), got {axis!r}"
+        )
+    shading = _table(values, "shading", source)
+    _check_axis(axis, shading, values, source)
     return {
         "name": _text(values, "name", source),
         "description": _text(values, "description", source),
-        "shading": _checked({**params.defaults(), **_table(values, "shading", source)}, source),
+        "axis": axis,
+        "shading": _checked(shading if axis else {**params.defaults(), **shading}, source),
         "bloom": validate_bloom(_table(values, "bloom", source), source),
+        "surface": validate_surface(_table(values, "surface", source), source),
     }
+
+
+def _check_axis(axis: str, shading: dict, values: dict, source: str) -> None:
+    """A Snow preset sets only SNOW_KEYS and the surface, a Light & Look preset no SNOW_KEYS."""
+    if axis == "snow":
+        other = sorted(set(shading) - set(SNOW_KEYS))
+        if other or values.get("bloom"):
+            what = f"[shading] '{other[0]}'" if other else "[bloom]"
+            raise ValueError(
+                f"{source}: {what} is a Light & Look setting: a Snow preset sets only "
+                f"{', '.join(SNOW_KEYS)} and [surface] (move it to a Light & Look preset)"
+            )
+    elif values.get("surface"):
+        raise ValueError(f'{source}: [surface] belongs in a Snow preset (axis = "snow")')
+    if axis == "look":
+        snow = sorted(set(shading) & set(SNOW_KEYS))
+        if snow:
+            raise ValueError(
+                f"{source}: [shading] '{snow[0]}' is a Snow setting: a Light & Look preset "
+                "leaves the snow to the Snow presets (move it to a Snow preset)"
+            )
+
+
+def validate_surface(values: dict, source: str = "<preset>") -> dict:
+    """Check a preset's [surface] table: a surface type (core.snowfield.TYPES) and an age."""
+    unknown = sorted(set(values) - set(SURFACE_KEYS))
+    if unknown:
+        raise ValueError(
+            f"{source}: [surface] '{unknown[0]}' is not a preset setting "
+            f"(known: {', '.join(SURFACE_KEYS)})"
+        )
+    out = dict(values)
+    if "surface_type" in values and values["surface_type"] not in snowfield.TYPES:
+        raise ValueError(
+            f"{source}: [surface] 'surface_type' must be one of {', '.join(snowfield.TYPES)}, "
+            f"got {values['surface_type']!r}"
+        )
+    if "age" in values:
+        age = values["age"]
+        if not params._is_number(age) or not 0.0 <= age <= 365.0:
+            raise ValueError(f"{source}: [surface] 'age' must be 0 to 365 days, got {age!r}")
+        out["age"] = float(age)
+    return out
+
+
+def matches(preset: dict, shading: dict) -> bool:
+    """Whether the ``shading`` values (a material's) are those the preset sets, at the
+    sockets' float32 precision."""
+
+    def same(a, b) -> bool:
+        if isinstance(a, (tuple, list)):
+            return len(a) == len(b) and all(map(same, a, b))
+        return _float32(a) == _float32(b)
+
+    return all(
+        key in shading and same(value, shading[key]) for key, value in preset["shading"].items()
+    )
 
 
 def _migrated(shading: dict, source: str) -> dict:
@@ -220,15 +306,16 @@ def dumps_preset(values: dict) -> str:
     """Serialise an in-memory preset to TOML (validated first; reads back equal)."""
     values = validate_preset(values)
     lines = [f"schema = {SCHEMA}"]
-    for key in ("name", "description"):
+    for key in ("name", "description", "axis"):
         if values[key]:
             lines.append(f"{key} = {json.dumps(values[key], ensure_ascii=False)}")
     lines += ["", "[shading]"]
     for key, value in values["shading"].items():
         lines.append(f"{key} = {_toml_value(_to_file(key, value))}")
-    if values["bloom"]:
-        lines += ["", "[bloom]"]
-        lines += [f"{k} = {_toml_value(v)}" for k, v in values["bloom"].items()]
+    for table in ("bloom", "surface"):
+        if values[table]:
+            lines += ["", f"[{table}]"]
+            lines += [f"{k} = {_toml_value(v)}" for k, v in values[table].items()]
     return "\n".join(lines) + "\n"
 
 

@@ -21,7 +21,6 @@ import contextlib
 import dataclasses
 import functools
 import math
-import time
 
 import bpy
 from bpy.props import (
@@ -80,7 +79,7 @@ def _shading_property(p: params.Param):
             shader.set_params(material, {p.key: _clamp(p, value)})
 
     common = dict(
-        name=p.socket,
+        name=p.name,
         description=p.description,
         default=p.default,
         min=p.min,
@@ -122,15 +121,38 @@ def grain_albedo(material: bpy.types.Material) -> dict:
     )
 
 
+#: the checkbox of an on/off parameter (core.params.TOGGLES): material.snow_illumination.use_<key>
+TOGGLE_PREFIX = "use_"
+
+
+def _toggle_property(p: params.Param):
+    """A checkbox over the float socket ``p.socket`` of an on/off parameter: on at 0.5 and
+    above, and it writes 1 or 0 (the socket stays a float: EEVEE does not recompile)."""
+
+    def getter(self):
+        node = snow_node(self.id_data)
+        value = p.default if node is None else node.inputs[p.socket].default_value
+        return value >= 0.5
+
+    def setter(self, value):
+        if snow_node(self.id_data) is not None:
+            shader.set_params(self.id_data, {p.key: 1.0 if value else 0.0})
+
+    return BoolProperty(
+        name=p.name, description=p.description, get=getter, set=setter, options=set()
+    )
+
+
 SnowMaterialSettings = _group(
     "SnowMaterialSettings",
     "Shading parameters of a snow material (its group node's sockets)",
     {
         **{p.key: _shading_property(p) for p in params.PARAMS},
+        **{TOGGLE_PREFIX + key: _toggle_property(params.BY_KEY[key]) for key in params.TOGGLES},
         "true_displacement": BoolProperty(
             name="True Displacement",
-            description="Displace the surface by the micro relief (Cycles 'Displacement and "
-            "Bump'; needs a finely subdivided mesh); off: bump only",
+            description="Displace the surface by the fine relief (Cycles 'Displacement and "
+            "Bump'; needs a finely subdivided mesh). Off: bump only",
             get=lambda self: (
                 snow_node(self.id_data) is not None and shader.has_true_displacement(self.id_data)
             ),
@@ -141,8 +163,8 @@ SnowMaterialSettings = _group(
         ),
         "grain_albedo": FloatVectorProperty(
             name="Grain Albedo",
-            description="The snow's albedo (linear, white sky) that the grain size and the "
-            "impurities give in radiative-transfer theory (core.snow_optics); read only",
+            description="The snow's color (linear RGB, under a white sky) that the grain size, "
+            "soot and dust give; read only",
             subtype="COLOR",
             size=3,
             get=lambda self: grain_albedo(self.id_data)["albedo_rgb"],
@@ -169,9 +191,9 @@ def updates_suspended():
 
 #: Meshes of up to this many vertices follow a surface or curvature setting at once; larger
 #: ones (seconds per change) are marked pending (obj.snow_illumination.pending says which) and
-#: wait for Rebuild Surface, or for Recompute Curvature, which a curvature change starts by
-#: itself in steps once the slider rests (_stage_recompute), so a dragged slider never freezes
-#: Blender (measured: 0.2-0.3 s per change at 65k vertices, 0.5-1.2 s at 250k).
+#: wait for the Rebuild Surface or Recompute Curvature button, which runs in steps (progress on
+#: the cursor, Esc cancels): a slider never starts a long operation (measured: 0.2-0.3 s per
+#: change at 65k vertices, 0.5-1.2 s at 250k).
 LIVE_VERTEX_LIMIT = 100_000
 
 
@@ -210,44 +232,10 @@ def _curvature_changed(self, context):
     if obj.snow_illumination.pending == "SURFACE":
         return  # the rebuild computes everything
     if len(obj.data.vertices) > LIVE_VERTEX_LIMIT:
-        obj.snow_illumination.pending = "CURVATURE"
-        _stage_recompute(obj)
+        obj.snow_illumination.pending = "CURVATURE"  # the panel's Recompute Curvature button
         return
     if _report_errors(obj, snow_scene.recompute_curvature):
         obj.snow_illumination.pending = "NONE"
-
-
-#: Seconds the curvature settings of a large mesh rest before its staged recompute starts (a
-#: dragged slider changes them many times a second).
-STAGED_DELAY = 0.4
-_staged: dict[str, float] = {}  # object name -> time.monotonic() of its last curvature change
-
-
-def _stage_recompute(obj) -> None:
-    """Recompute a large object's curvature as Recompute Curvature does in the UI, in steps
-    (progress on the cursor, Escape cancels and leaves it pending), once its settings rest: from
-    a timer, since an update callback must not run an operator."""
-    _staged[obj.name] = time.monotonic()
-    if not bpy.app.timers.is_registered(run_staged):
-        bpy.app.timers.register(run_staged, first_interval=STAGED_DELAY)
-
-
-def run_staged() -> float | None:
-    """Timer: invoke snow.recompute (staged, cancellable) for the pending objects whose settings
-    rested STAGED_DELAY seconds; returns the seconds to wait for the others (None: done).
-    The operator recomputes the selected snow objects and the active one (the sidebar's)."""
-    rest = max((t + STAGED_DELAY - time.monotonic() for t in _staged.values()), default=0.0)
-    if rest > 0.0:
-        return rest
-    waiting = [bpy.data.objects.get(name) for name in _staged]
-    _staged.clear()
-    if not any(o is not None and o.snow_illumination.pending == "CURVATURE" for o in waiting):
-        return None
-    window = next(iter(bpy.context.window_manager.windows), None)
-    with bpy.context.temp_override(**({"window": window} if window is not None else {})):
-        if bpy.ops.snow.recompute.poll():
-            bpy.ops.snow.recompute("INVOKE_DEFAULT")
-    return None
 
 
 def _seed_changed(self, context):
@@ -260,19 +248,21 @@ def _seed_changed(self, context):
 
 
 def _rebuild(obj, settings) -> None:
-    """Rebuild a surface from a setting's update callback: the notes (tracks left out) are
-    printed, as an update callback cannot report."""
-    for note in rebuild_surface(obj, settings):
-        print(f"Snow: '{obj.name}': {note}")
+    """Rebuild a surface from a setting's update callback; the notes (tracks left out) go to
+    the object's update message, which the panel shows (an update callback cannot report)."""
+    notes = rebuild_surface(obj, settings)
+    obj.snow_illumination.update_message = "; ".join(notes)
 
 
 def _report_errors(obj, service) -> bool:
-    """Run ``service(obj, its surface settings)``; an update callback cannot report, so a
-    ValueError is printed. Returns whether it ran."""
+    """Run ``service(obj, its surface settings)``. An update callback cannot report, so a
+    ValueError becomes the object's update message, shown in the panel (cleared by the next
+    update that runs). Returns whether it ran."""
+    obj.snow_illumination.update_message = ""
     try:
         service(obj, surface_settings(obj.snow_illumination.surface))
     except ValueError as exc:
-        print(f"Snow: '{obj.name}' not updated: {exc}")
+        obj.snow_illumination.update_message = f"Not updated: {exc}"
         return False
     return True
 
@@ -496,6 +486,11 @@ class SnowObjectSettings(bpy.types.PropertyGroup):
         ),
         default="NONE",
     )
+    update_message: StringProperty(
+        name="Update Message",
+        description="Why the last change of a setting did not update the mesh, or what it "
+        "left out (shown in the panel)",
+    )
 
 
 # -- scene settings -------------------------------------------------------------------------
@@ -637,9 +632,6 @@ def register() -> None:
 
 
 def unregister() -> None:
-    if bpy.app.timers.is_registered(run_staged):
-        bpy.app.timers.unregister(run_staged)
-    _staged.clear()
     for owner, attribute, _group in reversed(_POINTERS):
         delattr(owner, attribute)
     for cls in reversed(CLASSES):
