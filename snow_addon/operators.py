@@ -19,7 +19,7 @@ from .blender import scene as snow_scene
 from .blender import tracks as blender_tracks
 from .blender.materials import is_snow_material, object_snow_material, snow_materials
 from .core import curvature as snow_curvature
-from .core import names, params
+from .core import names, params, snowfield
 from .core import tracks as snow_tracks
 
 # -- context helpers ------------------------------------------------------------------------
@@ -431,11 +431,20 @@ def _shared_mask_notes(shared: list) -> list[str]:
 
 
 def bind_scene_drivers(scene: bpy.types.Scene) -> None:
-    """After new snow: every snow material follows the scene's sun (if set) and the unbound
-    ones its camera."""
+    """After new snow: every snow material follows the scene's sun (if none is set and the
+    scene has one Sun light, that one) and the unbound ones its camera."""
+    suns = scene_suns(scene)
+    if scene.snow_illumination.sun is None and len(suns) == 1:
+        with properties.updates_suspended():
+            scene.snow_illumination.sun = suns[0]
     if scene.snow_illumination.sun is not None:
         drivers.bind_sun_everywhere(scene.snow_illumination.sun)
     drivers.bind_cameras(scene)
+
+
+def scene_suns(scene: bpy.types.Scene) -> list[bpy.types.Object]:
+    """The scene's Sun lights."""
+    return [o for o in scene.objects if o.type == "LIGHT" and o.data.type == "SUN"]
 
 
 def snow_material() -> bpy.types.Material:
@@ -444,7 +453,7 @@ def snow_material() -> bpy.types.Material:
     fresh = shader.find_material() is None
     material = shader.ensure_material()
     if fresh and "default" in presets.builtin_presets():
-        shader.set_params(material, presets.load_preset("default")["shading"])
+        shader.set_params(material, default_look())
     return material
 
 
@@ -606,10 +615,11 @@ class SNOW_OT_setup_bloom(bpy.types.Operator):
 
 
 class SNOW_OT_reset_defaults(bpy.types.Operator):
-    """Reset the shading parameters of the active snow material to the thesis defaults"""
+    """Reset the shading of the active snow material to the Default look, the look every new
+    snow material starts from"""
 
     bl_idname = "snow.reset_defaults"
-    bl_label = "Reset to Thesis Defaults"
+    bl_label = "Reset to Default Look"
     bl_options = {"REGISTER", "UNDO"}
 
     @classmethod
@@ -618,9 +628,14 @@ class SNOW_OT_reset_defaults(bpy.types.Operator):
 
     def execute(self, context):
         material = active_snow_material(context)
-        shader.set_params(material, params.defaults())
-        self.report({"INFO"}, f"'{material.name}' reset to the thesis defaults")
+        shader.set_params(material, default_look())
+        self.report({"INFO"}, f"'{material.name}' reset to the Default look")
         return {"FINISHED"}
+
+
+def default_look() -> dict:
+    """The shading of the Default look (presets/default.toml): new materials and Reset."""
+    return presets.load_preset("default")["shading"]
 
 
 class SNOW_OT_preset_apply(bpy.types.Operator):
@@ -636,6 +651,12 @@ class SNOW_OT_preset_apply(bpy.types.Operator):
     def poll(cls, context):
         return _needs_snow_material(cls, context)
 
+    @classmethod
+    def description(cls, context, properties):
+        """The menu entry's tooltip: the preset's own description."""
+        preset = presets.cached_preset(properties.filepath) if properties.filepath else None
+        return (preset or {}).get("description") or cls.__doc__
+
     def execute(self, context):
         try:
             preset = presets.load_preset(self.filepath)
@@ -645,24 +666,53 @@ class SNOW_OT_preset_apply(bpy.types.Operator):
         material = active_snow_material(context)
         shader.set_params(material, preset["shading"])
         apply_bloom(context.scene, preset["bloom"])
+        surfaces = apply_surface(context, preset["surface"])
         name = preset["name"] or Path(self.filepath).stem
-        self.report({"INFO"}, f"Preset '{name}' applied to '{material.name}'")
+        also = f" and {surfaces}" if surfaces else ""
+        self.report({"INFO"}, f"Preset '{name}' applied to '{material.name}'{also}")
         return {"FINISHED"}
 
 
 def apply_bloom(scene: bpy.types.Scene, values: dict) -> None:
     """Write preset bloom values to scene.snow_illumination, and to the compositor when a bloom
-    is set up."""
+    is set up. A preset never removes the compositor's bloom: its mode "off" (older presets)
+    reads as strength 0."""
     if not values:
         return
     settings = scene.snow_illumination
     with properties.updates_suspended():
         for key, value in values.items():
+            if key == "mode" and value == "off":
+                continue
             setattr(
                 settings, "bloom_mode" if key == "mode" else properties.BLOOM_PROPERTIES[key], value
             )
+        if values.get("mode") == "off":
+            settings.bloom_strength = 0.0
     if compositor.bloom_mode(scene) != "off":
         compositor.setup_bloom(scene, settings.bloom_mode, **properties.bloom_values(settings))
+
+
+def apply_surface(context, values: dict) -> str:
+    """Write a Snow preset's surface type and age to the settings of new surfaces, the active
+    snow surface (rebuilt as its sliders would) and the cover's top; what was set ("": none)."""
+    if not values:
+        return ""
+    scene, obj = context.scene, context.active_object
+    with properties.updates_suspended():
+        for key, value in values.items():
+            setattr(scene.snow_illumination.surface, key, value)
+        if values.get("surface_type") in snowfield.TILEABLE:
+            scene.snow_cover.top_type = values["surface_type"]
+    done = "the settings of new snow"
+    if obj is not None and obj.snow_illumination.is_snow_surface:
+        (*first, (key, value)) = values.items()
+        with properties.updates_suspended():
+            for name, each in first:
+                setattr(obj.snow_illumination.surface, name, each)
+        setattr(obj.snow_illumination.surface, key, value)  # rebuilt (or pending) as by a slider
+        done += f", '{obj.name}'"
+    return done
 
 
 class SNOW_OT_preset_save(bpy.types.Operator):
@@ -673,6 +723,25 @@ class SNOW_OT_preset_save(bpy.types.Operator):
     bl_options = {"REGISTER"}  # writes a file: nothing to undo in the scene
 
     name: StringProperty(name="Name", description="Name of the preset", default="My Snow")
+    axis: EnumProperty(
+        name="Kind",
+        description="What the preset keeps",
+        items=(
+            (
+                "look",
+                "Light & Look",
+                "Sparkle, relief, the model's settings and the bloom: applying it keeps the snow",
+            ),
+            (
+                "snow",
+                "Snow",
+                "The snow's grains, impurities and colors, and the surface type "
+                "and age: applying it keeps the light and look",
+            ),
+            ("whole", "Whole Look", "Every shading setting and the bloom"),
+        ),
+        default="look",
+    )
 
     @classmethod
     def poll(cls, context):
@@ -682,17 +751,15 @@ class SNOW_OT_preset_save(bpy.types.Operator):
         return context.window_manager.invoke_props_dialog(self)
 
     def execute(self, context):
-        settings = context.scene.snow_illumination
         try:
             filename, note = presets.preset_filename(self.name, presets.user_presets())
             if Path(filename).stem in presets.builtin_presets():
                 stem = Path(filename).stem
                 raise ValueError(f"'{stem}' is a built-in preset: choose another name")
-            values = {
-                "name": self.name,
-                "shading": shader.get_params(active_snow_material(context)),
-                "bloom": {"mode": settings.bloom_mode, **properties.bloom_values(settings)},
-            }
+            values = preset_values(
+                self.axis, shader.get_params(active_snow_material(context)), context.scene
+            )
+            values["name"] = self.name
             path = presets.save_preset(presets.user_preset_dir() / filename, values)
         except (ValueError, OSError) as exc:
             self.report({"ERROR"}, f"Preset not saved: {exc}")
@@ -702,6 +769,21 @@ class SNOW_OT_preset_save(bpy.types.Operator):
         else:
             self.report({"INFO"}, f"Preset '{self.name}' saved to {path}")
         return {"FINISHED"}
+
+
+def preset_values(axis: str, shading: dict, scene: bpy.types.Scene) -> dict:
+    """The in-memory preset of the ``axis`` ("look", "snow" or "whole") of a material's
+    ``shading`` and the scene's bloom and surface settings."""
+    settings = scene.snow_illumination
+    bloom = {"mode": settings.bloom_mode, **properties.bloom_values(settings)}
+    if axis == "snow":
+        snow = {k: shading[k] for k in presets.SNOW_KEYS}
+        surface = {k: getattr(settings.surface, k) for k in presets.SURFACE_KEYS}
+        return {"axis": "snow", "shading": snow, "surface": surface}
+    if axis == "look":
+        look = {k: v for k, v in shading.items() if k not in presets.SNOW_KEYS}
+        return {"axis": "look", "shading": look, "bloom": bloom}
+    return {"shading": shading, "bloom": bloom}
 
 
 class SNOW_OT_preset_remove(bpy.types.Operator):
@@ -721,6 +803,81 @@ class SNOW_OT_preset_remove(bpy.types.Operator):
         path.unlink()
         self.report({"INFO"}, f"Preset '{path.stem}' removed")
         return {"FINISHED"}
+
+
+class SNOW_OT_make_it_snow(bpy.types.Operator):
+    """Snow on the selected meshes (on the scene's meshes when none is selected, a new snow
+    surface in a scene without any), the scene's sun bound (one added, and a sky where the
+    world is empty) and render settings that keep the sparkles"""
+
+    bl_idname = "snow.make_it_snow"
+    bl_label = "Make It Snow"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene.library is not None:
+            cls.poll_message_set("The scene is linked from a library")
+            return False
+        return _object_mode(cls, context)
+
+    @staticmethod
+    def _targets(context) -> list[bpy.types.Object]:
+        """The selected meshes snow can lie on, else the scene's that have none yet."""
+
+        def usable(obj):
+            return _unusable(obj) is None and not obj.snow_illumination.is_snow_surface
+
+        chosen = [o for o in context.selected_objects if usable(o)]
+        if chosen:
+            return chosen
+        return [
+            o
+            for o in context.view_layer.objects
+            if usable(o) and not o.snow_illumination.is_snow and o.visible_get()
+        ]
+
+    def execute(self, context):
+        scene = context.scene
+        targets = self._targets(context)
+        if targets:
+            active = context.active_object if context.active_object in targets else targets[0]
+            with context.temp_override(
+                selected_objects=targets, active_object=active, object=active
+            ):
+                result = bpy.ops.snow.apply("EXEC_DEFAULT", **properties.apply_defaults(scene))
+            done = [f"snow on {', '.join(repr(o.name) for o in targets)}"]
+        elif not any(o.snow_illumination.is_snow for o in scene.objects):
+            settings = scene.snow_illumination.surface
+            result = bpy.ops.snow.add_surface(
+                "EXEC_DEFAULT", **{k: getattr(settings, k) for k in properties.SURFACE_KEYS}
+            )
+            done = [f"snow surface '{context.active_object.name}' added"]
+            if "FINISHED" in result and scene.camera is None:
+                done.append(f"camera '{snow_scene.ensure_camera(scene).name}' added")
+        else:
+            result, done = {"FINISHED"}, ["the snow was already there"]
+        if "FINISHED" not in result:
+            self.report({"ERROR"}, "Make It Snow changed nothing: see the report above")
+            return {"CANCELLED"}
+        done.append(self._bind_sun(scene))
+        if snow_scene.world_is_plain(scene.world):
+            done.append(f"sky '{snow_scene.ensure_sky(scene).name}' added")
+        done += snow_scene.render_hints(scene)
+        self.report({"INFO"}, "Make It Snow: " + "; ".join(done))
+        return {"FINISHED"}
+
+    @staticmethod
+    def _bind_sun(scene) -> str:
+        """Bind the scene's sun (the one set, else its first Sun light, else a new one)."""
+        settings = scene.snow_illumination
+        if settings.sun is not None:
+            drivers.bind_sun_everywhere(settings.sun)
+            return f"sun '{settings.sun.name}' bound"
+        suns = scene_suns(scene)
+        sun = suns[0] if suns else snow_scene.ensure_sun(scene)
+        settings.sun = sun  # binds every snow material
+        return f"sun '{sun.name}' {'bound' if suns else 'added'}"
 
 
 # -- snow cover ------------------------------------------------------------------------------
@@ -878,6 +1035,7 @@ class SNOW_OT_press_tracks(bpy.types.Operator):
 
 
 CLASSES = (
+    SNOW_OT_make_it_snow,
     SNOW_OT_add_surface,
     SNOW_OT_apply,
     SNOW_OT_recompute,

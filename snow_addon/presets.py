@@ -290,6 +290,25 @@ def load_preset(path_or_name: str | os.PathLike) -> dict:
     return parse_preset(text, source)
 
 
+_cache: dict[str, tuple[int, dict | None]] = {}
+
+
+def cached_preset(path: str | os.PathLike) -> dict | None:
+    """The preset at ``path``, reloaded when its file changes (the menus draw often); None
+    for a file that is missing or invalid."""
+    path = os.fspath(path)
+    try:
+        mtime = os.stat(path).st_mtime_ns
+    except OSError:
+        return None
+    if path not in _cache or _cache[path][0] != mtime:
+        try:
+            _cache[path] = (mtime, load_preset(path))
+        except ValueError:
+            _cache[path] = (mtime, None)
+    return _cache[path][1]
+
+
 def find_preset(path_or_name: str | os.PathLike) -> Path:
     """The file of a preset given as a path (anything with a separator or .toml) or a name."""
     text = os.fspath(path_or_name)

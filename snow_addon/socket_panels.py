@@ -3,15 +3,17 @@
 ``layout.prop(socket, "default_value")`` draws the socket itself, so keyframes (I, the diamond
 button), drivers, *Copy Data Path* and the rest of the right-click menu work as on any node
 input; the keyframes live on the material's node tree and render without the add-on. The
-sockets are grouped by the node group's interface panels where the group has them, else by the
-panels of ``core.params``. The same groups are drawn in the 3D View's Snow tab and in *Material
-Properties* (the ``SNOW_PT_material*`` panels here) for a Snow material.
+on/off parameters are checkboxes over their float sockets. Each shows its UI name
+(``core.params.Param.name``). *Material Properties* (the ``SNOW_PT_material*`` panels here)
+groups the sockets by the node group's interface panels where the group has them, else by the
+panels of ``core.params``; the 3D View's Snow tab (ui.py) has its own artist-first grouping.
 """
 
 from __future__ import annotations
 
 import bpy
 
+from . import properties
 from .blender import materials, shader
 from .core import params
 
@@ -50,16 +52,19 @@ def panels(material: bpy.types.Material) -> dict[str, list[bpy.types.NodeSocket]
     return out
 
 
-def draw_inputs(layout, material: bpy.types.Material, panel: str) -> None:
-    """Draw the sockets of ``panel`` (keyframable): the group's interface panel of that name,
-    else the model parameters of that ``core.params`` panel (the 3D View's static sub-panels)."""
-    sockets = panels(material).get(panel)
-    if sockets is None:
-        node = shader.group_node(material)
-        found = (node.inputs.get(p.socket) for p in params.PARAMS if p.panel == panel)
-        sockets = [s for s in found if s is not None]
-    for socket in sockets:
-        layout.prop(socket, "default_value", text=socket.name)
+_BY_SOCKET = {p.socket: p for p in params.PARAMS}
+
+
+def draw_param(layout, material: bpy.types.Material, key: str) -> None:
+    """Draw the parameter ``key`` under its UI name: an on/off one (core.params.TOGGLES) as a
+    checkbox over its float socket, any other as the socket itself (keyframable)."""
+    p = params.BY_KEY[key]
+    if key in params.TOGGLES:
+        layout.prop(material.snow_illumination, properties.TOGGLE_PREFIX + key)
+        return
+    socket = shader.group_node(material).inputs.get(p.socket)
+    if socket is not None:
+        layout.prop(socket, "default_value", text=p.name)
 
 
 def snow_material_of(context) -> bpy.types.Material | None:
@@ -92,7 +97,7 @@ class SNOW_PT_material(bpy.types.Panel):
             header.label(text=title)
             if body is not None:
                 for socket in sockets:
-                    body.prop(socket, "default_value", text=socket.name)
+                    draw_param(body, material, _BY_SOCKET[socket.name].key)
 
 
 CLASSES = (SNOW_PT_material,)

@@ -1,4 +1,5 @@
-"""The Snow tab of the 3D View sidebar, the preset menu and the Add > Mesh > Snow Surface entry.
+"""The Snow tab of the 3D View sidebar, the preset menus, Add > Make It Snow and Add > Mesh >
+Snow Surface.
 
 Panels draw in every mode; where an action cannot run they grey it out and say why.
 """
@@ -48,6 +49,18 @@ def _settings_owner(context, surface_only: bool):
     return context.scene.snow_illumination.surface, None
 
 
+class _AdvancedPanel(_SnowPanel):
+    bl_parent_id = "SNOW_PT_advanced"
+    bl_options = {"DEFAULT_CLOSED"}
+
+
+def look_keys(material) -> tuple[str, ...]:
+    """The look-level parameters at the top of the Snow tab: sparkle, its color, and the
+    whiteness (the Snow Color, or the Grain Size where the color comes from the grains)."""
+    grains = material.snow_illumination.use_albedo_from_grains
+    return ("glint_intensity", "prism_share", "grain_radius" if grains else "base_color")
+
+
 class SNOW_PT_main(_SnowPanel, bpy.types.Panel):
     bl_label = "Snow"
     bl_idname = "SNOW_PT_main"
@@ -57,19 +70,25 @@ class SNOW_PT_main(_SnowPanel, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        row = layout.row(align=True)
-        row.menu(SNOW_MT_presets.__name__, text=SNOW_MT_presets.bl_label, icon="PRESET")
-        row.operator("snow.preset_save", text="", icon="ADD")
-        row.operator("snow.reset_defaults", text="", icon="LOOP_BACK")
-        col = layout.column(align=True)
-        col.operator("snow.add_surface", text="Add Snow Surface", icon="FREEZE")
-        col.operator("snow.apply", icon="MATERIAL")
         obj = context.active_object
+        material = object_snow_material(obj)
+        row = layout.row(align=True)
+        row.menu(SNOW_MT_snow_presets.__name__, text=current_preset(material, "snow"))
+        row.menu(SNOW_MT_look_presets.__name__, text=current_preset(material, "look"))
+        col = _begin(layout)
+        if material is not None:
+            for key in look_keys(material):
+                socket_panels.draw_param(col, material, key)
+        col.prop(context.scene.snow_illumination, "sun")
+        actions = layout.column(align=True)
+        actions.operator("snow.make_it_snow", icon="FREEZE")
+        row = actions.row(align=True)
+        row.operator("snow.add_surface", text="Add Surface", icon="MESH_GRID")
+        row.operator("snow.apply", text="Apply Snow", icon="MATERIAL")
         if obj is None:
             _explain(layout, "No active object")
         elif obj.snow_illumination.is_snow:
             kind = "snow surface" if obj.snow_illumination.is_snow_surface else "snow applied"
-            material = object_snow_material(context.active_object)
             _explain(
                 layout,
                 f"{obj.name}: {kind}, {material.name if material else 'no Snow material'}",
@@ -77,10 +96,22 @@ class SNOW_PT_main(_SnowPanel, bpy.types.Panel):
             )
         else:
             _explain(layout, f"{obj.name}: no snow")
+        if obj is not None:
+            _update_message(layout, obj)
+
+
+def _update_message(layout, obj) -> None:
+    """Why a setting's change did not update the mesh (update callbacks cannot report)."""
+    message = obj.snow_illumination.update_message
+    if message:
+        row = layout.row()
+        row.alert = True
+        row.label(text=message, icon="ERROR")
 
 
 class SNOW_PT_surface(_SubPanel, bpy.types.Panel):
     bl_label = "Surface"
+    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         col = _begin(self.layout)
@@ -111,6 +142,7 @@ class SNOW_PT_surface(_SubPanel, bpy.types.Panel):
         col.operator("snow.press_tracks", icon="CURVE_PATH")
         if obj is not None:
             _track_notes(col, obj)
+            _update_message(col, obj)
 
 
 def _track_notes(layout, obj) -> None:
@@ -127,7 +159,7 @@ def _track_notes(layout, obj) -> None:
         _explain(layout, f"'{name}' deleted: its track goes at the next rebuild", "ERROR")
 
 
-class SNOW_PT_curvature(_SubPanel, bpy.types.Panel):
+class SNOW_PT_curvature(_AdvancedPanel, bpy.types.Panel):
     bl_label = "Curvature"
 
     def draw(self, context):
@@ -152,13 +184,15 @@ class SNOW_PT_curvature(_SubPanel, bpy.types.Panel):
         pending = obj is not None and obj.snow_illumination.pending == "CURVATURE"
         if pending:
             _explain(col, f"Not recomputed yet: {len(obj.data.vertices):,} vertices", "ERROR")
+        if obj is not None:
+            _update_message(col, obj)
         row = col.row()
         row.alert = pending
         row.operator("snow.recompute", icon="FILE_REFRESH")
         stats = snow_scene.curvature_stats(obj) if obj is not None else None
         if stats is not None:
             box = col.box()
-            box.label(text="Mean curvature kH (1/m)")
+            box.label(text="Mean Curvature (1/m)")
             for key in ("min", "median", "max"):
                 box.label(text=f"{key.title()}: {stats[key]:.4g}")
         elif obj is not None:
@@ -169,6 +203,7 @@ class SNOW_PT_apply(_SubPanel, bpy.types.Panel):
     """Settings of the next Apply Snow (its redo panel starts from them)"""
 
     bl_label = "Apply Snow"
+    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         col = _begin(self.layout)
@@ -183,29 +218,71 @@ class SNOW_PT_apply(_SubPanel, bpy.types.Panel):
         col.operator("snow.apply", icon="MATERIAL")
 
 
+#: The sidebar's shading sub-panels: (title, parameter keys), in order. The look first; the
+#: illumination model's own parameters under Advanced (ADVANCED_SHADING).
+LOOK_SHADING = (
+    ("Shading", ("base_color", "rough_diffuse", "roughness_noise", "local_height")),
+    (
+        "Sparkle",
+        ("glint_intensity", "prism_share", "prism_saturation", "crystal_density", "crystal_share"),
+    ),
+    ("Relief", ("relief_strength", "relief_scale", "displacement")),
+    ("Grains", ("albedo_from_grains", "grain_radius", "soot_ppm", "dust_ppm")),
+)
+ADVANCED_SHADING = (
+    ("In-Scattering", ("relative_suppression", "mu", "sigma", "epsilon", "floor")),
+    ("Subsurface", ("k_ss", "beta", "gamma", "subsurface_color")),
+    (
+        "Glint Rules",
+        (
+            "thesis_glints",
+            "half_vector_rule",
+            "glint_angle",
+            "crystal_lod",
+            "prism_angle_min",
+            "prism_angle_max",
+        ),
+    ),
+    (
+        "Physical",
+        (
+            "physical_mode",
+            "sun_brf",
+            "snow_albedo",
+            "subsurface_radius",
+            "ice_ior",
+            "facet_roughness",
+            "wedge_90_share",
+        ),
+    ),
+)
+_PLACED = {key for _title, keys in LOOK_SHADING + ADVANCED_SHADING for key in keys}
+#: parameters no panel lists (a new one): drawn in Advanced > More until given a place
+UNPLACED = tuple(p.key for p in params.PARAMS if p.key not in _PLACED)
+
 #: Material settings that are not model parameters, drawn after a panel's parameters.
-PANEL_EXTRAS = {"Micro relief": ("true_displacement",)}
+PANEL_EXTRAS = {"Relief": ("true_displacement",)}
 
 
 def _lod_note(layout, material) -> None:
-    """Which camera sizes the crystal level of detail, and its pixel (Glitter panel)."""
+    """Which camera sizes the crystal level of detail, and its pixel (Glint Rules panel)."""
     scene = drivers.bound_camera_scene(material)
     if scene is None:
-        _explain(layout, "Crystal LOD: no camera bound (Apply Snow binds one)", "INFO")
+        _explain(layout, "Smallest Crystal: no camera bound (Apply Snow binds one)", "INFO")
         return
     camera = scene.camera
     if camera is None:
-        _explain(layout, f"Crystal LOD: '{scene.name}' has no camera (true size)", "INFO")
+        _explain(layout, f"Smallest Crystal: '{scene.name}' has no camera (true size)", "INFO")
         return
     per_metre, constant, _ = (
         shader.group_node(material).inputs[names.SOCKET_PIXEL_FOOTPRINT].default_value
     )
     size = f"{1000 * constant:.3g} mm" if constant else f"{1000 * per_metre:.3g} mm per m"
-    _explain(layout, f"Crystal LOD follows '{camera.name}': pixel {size}", "CAMERA_DATA")
+    _explain(layout, f"Smallest Crystal follows '{camera.name}': pixel {size}", "CAMERA_DATA")
 
 
 def _grain_note(layout, material) -> None:
-    """The albedo the grain size and impurities give (Physical panel): a swatch and a number."""
+    """The albedo the grain size and impurities give (Grains panel): a swatch and a number."""
     row = layout.row(align=True)  # the swatch is read only: its property has no setter
     row.prop(material.snow_illumination, "grain_albedo", text="")
     visible = properties.grain_albedo(material)["visible_albedo"]
@@ -213,12 +290,12 @@ def _grain_note(layout, material) -> None:
 
 
 #: Read-only notes drawn after a panel's settings.
-PANEL_NOTES = {"Glitter": _lod_note, "Physical": _grain_note}
+PANEL_NOTES = {"Glint Rules": _lod_note, "Grains": _grain_note}
 
 
-def _shading_panel(panel: str, order: int) -> type:
-    """A sub-panel drawing one core.params panel of the material's group node inputs (the
-    sockets themselves: keyframes, drivers and the right-click menu work on them)."""
+def _shading_panel(title: str, keys: tuple, parent: type) -> type:
+    """A closed sub-panel drawing the parameters ``keys`` of the active object's Snow material
+    (the group node's sockets: keyframes, drivers and the right-click menu work on them)."""
 
     def draw(self, context):
         col = _begin(self.layout)
@@ -227,31 +304,41 @@ def _shading_panel(panel: str, order: int) -> type:
         if material is None:
             _explain(col, "The active object has no Snow material")
             return
-        if order == 0:
-            _explain(col, f"Material: {material.name}", "MATERIAL")
-        socket_panels.draw_inputs(col, material, panel)
-        for key in PANEL_EXTRAS.get(panel, ()):
+        for key in keys:
+            socket_panels.draw_param(col, material, key)
+        for key in PANEL_EXTRAS.get(title, ()):
             col.prop(material.snow_illumination, key)
-        if panel in PANEL_NOTES:
-            PANEL_NOTES[panel](col, material)
+        if title in PANEL_NOTES:
+            PANEL_NOTES[title](col, material)
 
-    name = "SNOW_PT_" + "".join(c if c.isalnum() else "_" for c in panel.lower())
+    name = "SNOW_PT_" + "".join(c if c.isalnum() else "_" for c in title.lower())
     return type(
         name,
-        (_SubPanel, bpy.types.Panel),
+        (parent, bpy.types.Panel),
         {
             "bl_idname": name,
-            "bl_label": panel,
+            "bl_label": title,
             "draw": draw,
-            "bl_options": set() if order == 0 else {"DEFAULT_CLOSED"},
-            "__doc__": f"Snow shading parameters: {panel}",
+            "bl_options": {"DEFAULT_CLOSED"},
+            "__doc__": f"Snow shading: {title}",
         },
     )
 
 
-SHADING_PANELS = tuple(
-    _shading_panel(panel, order)
-    for order, panel in enumerate(dict.fromkeys(p.panel for p in params.PARAMS))
+class SNOW_PT_advanced(_SubPanel, bpy.types.Panel):
+    """The illumination model's own parameters and the mesh's curvature"""
+
+    bl_label = "Advanced"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        _explain(self.layout, "The model's own terms: the looks set them")
+
+
+LOOK_PANELS = tuple(_shading_panel(title, keys, _SubPanel) for title, keys in LOOK_SHADING)
+ADVANCED_PANELS = tuple(
+    _shading_panel(title, keys, _AdvancedPanel)
+    for title, keys in ADVANCED_SHADING + ((("More", UNPLACED),) if UNPLACED else ())
 )
 
 
@@ -284,11 +371,13 @@ class SNOW_PT_bloom(_SubPanel, bpy.types.Panel):
 
 class SNOW_PT_sun(_SubPanel, bpy.types.Panel):
     bl_label = "Sun"
+    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         col = _begin(self.layout)
         sun = context.scene.snow_illumination.sun
-        col.prop(context.scene.snow_illumination, "sun")
+        if sun is None:
+            _explain(col, "No sun: pick one at the top, or Make It Snow")
         col.operator("snow.sun_from_active", icon="LIGHT_SUN")
         if sun is not None:
             col.prop(sun.data, "energy")
@@ -341,59 +430,97 @@ class SNOW_PT_cover(_SubPanel, bpy.types.Panel):
             col.label(text=f"{len(inputs)} object(s) selected", icon="INFO")
 
 
-_titles: dict[str, tuple[int, str]] = {}
-
-
 def preset_title(path) -> str:
-    """A preset's display name: its ``name`` (cached by modification time), else its file stem."""
-    path = os.fspath(path)
-    try:
-        mtime = os.stat(path).st_mtime_ns
-    except OSError:
-        return bpy.path.display_name(os.path.basename(path))
-    if path not in _titles or _titles[path][0] != mtime:
-        try:
-            title = presets.load_preset(path)["name"]
-        except ValueError:
-            title = ""
-        _titles[path] = (mtime, title or bpy.path.display_name(os.path.basename(path)))
-    return _titles[path][1]
+    """A preset's display name: its ``name``, else its file stem."""
+    preset = presets.cached_preset(path)
+    return (preset or {}).get("name") or bpy.path.display_name(os.path.basename(path))
 
 
-class SNOW_MT_presets(bpy.types.Menu):
-    """Built-in and user snow presets (TOML data files)"""
+def _axis_presets(axis: str) -> list:
+    """(path, is a user preset) of the built-in, then user, presets of ``axis``."""
+    found = [(path, False) for path in presets.builtin_presets().values()]
+    found += [(path, True) for path in presets.user_presets().values()]
+    return [(p, user) for p, user in found if (presets.cached_preset(p) or {}).get("axis") == axis]
 
-    bl_label = "Snow Presets"
+
+#: the preset menus' titles without a Snow material, and where no preset fits the material
+_MENU_TITLES = {"snow": ("Snow Kind", "Custom Snow"), "look": ("Light & Look", "Custom Look")}
+
+
+def current_preset(material, axis: str) -> str:
+    """The menu's title: the preset of ``axis`` ("snow" or "look"; a look menu also names the
+    whole looks) whose values the material has, else "Custom ..."."""
+    if material is None:
+        return _MENU_TITLES[axis][0]
+    shading = shader.get_params(material)
+    axes = ("", "look") if axis == "look" else ("snow",)
+    for each in axes:
+        for path, _user in _axis_presets(each):
+            if presets.matches(presets.cached_preset(path), shading):
+                return preset_title(path)
+    return _MENU_TITLES[axis][1]
+
+
+def _preset_entries(layout, axis: str) -> None:
+    for path, user in _axis_presets(axis):
+        row = layout.row(align=True)
+        row.operator("snow.preset_apply", text=preset_title(path)).filepath = str(path)
+        if user:
+            row.operator("snow.preset_remove", text="", icon="REMOVE").filepath = str(path)
+
+
+class SNOW_MT_snow_presets(bpy.types.Menu):
+    """The kind of snow: grains, impurities, surface type and age (keeps the light and look)"""
+
+    bl_label = "Snow Kind"
 
     def draw(self, context):
         layout = self.layout
-        for path in presets.builtin_presets().values():
-            layout.operator("snow.preset_apply", text=preset_title(path)).filepath = str(path)
-        user = presets.user_presets()
-        if user:
-            layout.separator()
-            layout.label(text="User Presets")
-        for path in user.values():
-            row = layout.row(align=True)
-            row.operator("snow.preset_apply", text=preset_title(path)).filepath = str(path)
-            row.operator("snow.preset_remove", text="", icon="REMOVE").filepath = str(path)
+        _preset_entries(layout, "snow")
+        layout.separator()
+        layout.operator("snow.preset_save", text="Save Snow Preset...", icon="ADD").axis = "snow"
+
+
+class SNOW_MT_look_presets(bpy.types.Menu):
+    """The light and look: sparkle, relief, bloom (keeps the kind of snow); and whole looks"""
+
+    bl_label = "Light & Look"
+
+    def draw(self, context):
+        layout = self.layout
+        _preset_entries(layout, "look")
+        layout.separator()
+        layout.label(text="Whole Looks (Snow Too)")
+        _preset_entries(layout, "")
+        layout.separator()
+        layout.operator("snow.preset_save", text="Save Look Preset...", icon="ADD").axis = "look"
+        layout.operator("snow.reset_defaults", icon="LOOP_BACK")
 
 
 def draw_add_menu(self, context):
     self.layout.operator("snow.add_surface", text="Snow Surface", icon="FREEZE")
 
 
+def draw_add_make_it_snow(self, context):
+    """Add > Make It Snow, after a separator."""
+    self.layout.separator()
+    self.layout.operator("snow.make_it_snow", icon="FREEZE")
+
+
 CLASSES = (
-    SNOW_MT_presets,
+    SNOW_MT_snow_presets,
+    SNOW_MT_look_presets,
     SNOW_PT_main,
     SNOW_PT_surface,
-    SNOW_PT_curvature,
     SNOW_PT_apply,
-    *SHADING_PANELS,
-    SNOW_PT_bloom,
-    SNOW_PT_sun,
-    SNOW_PT_render,
     SNOW_PT_cover,
+    *LOOK_PANELS,
+    SNOW_PT_sun,
+    SNOW_PT_bloom,
+    SNOW_PT_render,
+    SNOW_PT_advanced,
+    *ADVANCED_PANELS,
+    SNOW_PT_curvature,
 )
 
 
@@ -401,9 +528,11 @@ def register() -> None:
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.VIEW3D_MT_mesh_add.append(draw_add_menu)
+    bpy.types.VIEW3D_MT_add.append(draw_add_make_it_snow)
 
 
 def unregister() -> None:
+    bpy.types.VIEW3D_MT_add.remove(draw_add_make_it_snow)
     bpy.types.VIEW3D_MT_mesh_add.remove(draw_add_menu)
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

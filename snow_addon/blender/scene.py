@@ -310,6 +310,34 @@ def configure_render(
         scene.eevee.taa_render_samples = samples
 
 
+def render_hints(scene: bpy.types.Scene) -> list[str]:
+    """Set what the snow needs of the scene's render settings, and nothing else: an engine
+    with the sparkle pass, the Standard view transform, no denoiser. Returns what changed."""
+    done = []
+    if scene.render.engine == "BLENDER_WORKBENCH":
+        scene.render.engine = "CYCLES"
+        done.append("Cycles (Workbench draws no sparkles)")
+    if scene.view_settings.view_transform != "Standard":
+        scene.view_settings.view_transform = "Standard"
+        scene.view_settings.look = "None"
+        done.append("Standard view transform (keeps the sparkle colors)")
+    if scene.render.engine == "CYCLES" and scene.cycles.use_denoising:
+        scene.cycles.use_denoising = False
+        done.append("denoising off (it erases sparkles)")
+    return done
+
+
+def world_is_plain(world: bpy.types.World | None) -> bool:
+    """Whether ``world`` is no sky: none, or a flat Background color (Blender's default)."""
+    tree = None if world is None else world.node_tree
+    if tree is None:
+        return True
+    kinds = {"ShaderNodeBackground", "ShaderNodeOutputWorld"}
+    return all(n.bl_idname in kinds for n in tree.nodes) and all(
+        link.from_node.bl_idname == "ShaderNodeBackground" for link in tree.links
+    )
+
+
 def render_pixels(scene: bpy.types.Scene) -> np.ndarray:
     """Render ``scene`` as set up, through a temporary file in its output format, and read it
     back: (h, w, 4) float32 RGBA, bottom row first (Blender's order), linear for OpenEXR. The
