@@ -224,6 +224,19 @@ class _Stepped:
 # -- operators ------------------------------------------------------------------------------
 
 
+#: Add Snow Surface's redo panel, one tuple a row (core.fields.TERRAIN_FIELDS keys)
+REDO_ROWS = (
+    ("surface_type",),
+    ("resolution",),
+    ("size",),
+    ("seed",),
+    ("amplitude", "smooth_passes"),
+    ("drift_amplitude", "drift_scale"),
+    ("wind_direction",),
+    ("feature_size", "relief"),
+    ("age",),
+)
+
 #: Add Snow Surface's shares done once the surface is computed and its mesh written (the node
 #: group follows)
 _SURFACE_COMPUTED, _SURFACE_WRITTEN = 0.7, 0.95
@@ -244,6 +257,19 @@ class SNOW_OT_add_surface(_Stepped, bpy.types.Operator, AddObjectHelper):
             cls.poll_message_set("The scene is linked from a library")
             return False
         return _object_mode(cls, context)
+
+    def draw(self, context):
+        """The redo panel: the surface in nine rows, the settings its type does not read
+        greyed (the curvature settings are the sidebar's, under Advanced)."""
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        unread = snowfield.TYPE_KEYS if self.surface_type == "thesis" else snowfield.THESIS_KEYS
+        for line in REDO_ROWS:
+            row = layout.row(align=True)
+            row.active = not set(line) <= set(unread)
+            for key in line:
+                row.prop(self, key)
 
     def invoke(self, context, event):
         for key in properties.SURFACE_KEYS:  # start from the panel's settings for new surfaces

@@ -95,7 +95,7 @@ CURVATURE_FIELDS = (
               "The most curved parts of each mesh count as fully curved"),
              ("RADIUS", "Reference Radius", "A hollow of the given radius counts as fully curved"),
          )),
-    _row("percentile", "Percentile",
+    _row("percentile", "Scale Percent",
          "Share of the mesh less curved than what counts as fully curved (percent)",
          "curvature.percentile", min=1.0, max=100.0, soft_min=50.0),
     _row("reference_radius", "Reference Radius",

@@ -103,7 +103,8 @@ PARAMS: tuple[Param, ...] = (
         0.01,
         1.0,
         None,
-        "How deep a hollow glows most, as a share of the deepest hollow (0 to 1)",
+        "How deep a hollow glows most, as a share of the deepest hollow (0 to 1; Mu in the model)",
+        label="Glow Depth",
     ),
     _f(
         "sigma",
@@ -113,7 +114,8 @@ PARAMS: tuple[Param, ...] = (
         1e-4,
         1.0,
         (0.005, 0.2),
-        "How wide the glow of hollows spreads around Mu (a width, no unit)",
+        "How wide the glow of hollows spreads around Glow Depth (no unit; Sigma in the model)",
+        label="Glow Width",
     ),
     _f(
         "epsilon",
@@ -123,7 +125,9 @@ PARAMS: tuple[Param, ...] = (
         -2.0,
         1.0,
         (-1.0, 0.0),
-        "How strongly deep valleys darken: more negative darkens more (no unit)",
+        "How strongly deep valleys darken: more negative darkens more (no unit; Epsilon in the "
+        "model)",
+        label="Valley Darkening",
     ),
     _f(
         "floor",
@@ -158,7 +162,8 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         20.0,
         (0.0, 5.0),
-        "How strongly light shines through thin crests with the sun behind them (no unit)",
+        "How strongly light shines through thin crests with the sun behind them (no unit; K_ss "
+        "in the model)",
         label="Translucency",
     ),
     _f(
@@ -170,7 +175,8 @@ PARAMS: tuple[Param, ...] = (
         64.0,
         (0.5, 16.0),
         "How directly the sun must be behind the snow for crests to glow: higher is tighter "
-        "(an exponent, no unit)",
+        "(an exponent, no unit; Beta in the model)",
+        label="Backlight Focus",
     ),
     _f(
         "gamma",
@@ -180,7 +186,9 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         8.0,
         (0.1, 4.0),
-        "How much more sharp crests glow than gentle ones (an exponent, no unit)",
+        "How much more sharp crests glow than gentle ones (an exponent, no unit; Gamma in the "
+        "model)",
+        label="Crest Sharpness",
     ),
     _c(
         "subsurface_color",
@@ -309,6 +317,7 @@ PARAMS: tuple[Param, ...] = (
         "follow the sun. Off: where a crystal faces the camera, as in the original model. Lit "
         "sparkles always mirror each light (on or off)",
         "FACTOR",
+        label="Sparkles Follow the Sun",
     ),
     _f(
         "thesis_glints",
