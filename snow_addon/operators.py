@@ -671,7 +671,9 @@ class SNOW_OT_preset_apply(bpy.types.Operator):
     bl_label = "Apply Snow Preset"
     bl_options = {"REGISTER", "UNDO"}
 
-    filepath: StringProperty(name="File", subtype="FILE_PATH", options={"SKIP_SAVE"})
+    filepath: StringProperty(
+        name="File", description="The preset file", subtype="FILE_PATH", options={"SKIP_SAVE"}
+    )
 
     @classmethod
     def poll(cls, context):
@@ -819,7 +821,9 @@ class SNOW_OT_preset_remove(bpy.types.Operator):
     bl_label = "Remove Snow Preset"
     bl_options = {"REGISTER"}  # deletes a file: nothing to undo in the scene
 
-    filepath: StringProperty(name="File", subtype="FILE_PATH", options={"SKIP_SAVE"})
+    filepath: StringProperty(
+        name="File", description="The preset file", subtype="FILE_PATH", options={"SKIP_SAVE"}
+    )
 
     def execute(self, context):
         path = Path(self.filepath).resolve()
@@ -1007,7 +1011,7 @@ class SNOW_OT_press_tracks(bpy.types.Operator):
     )
     depth: FloatProperty(
         name="Depth",
-        description="How deep the snow is pressed (0: the track's own)",
+        description="How deep the snow is pressed, in meters (0: the track's own)",
         default=0.0,
         min=0.0,
         soft_max=0.5,
@@ -1016,7 +1020,7 @@ class SNOW_OT_press_tracks(bpy.types.Operator):
     )
     width: FloatProperty(
         name="Width",
-        description="Width of a furrow or of a print (0: the track's own)",
+        description="Width of a furrow or of a print, in meters (0: the track's own)",
         default=0.0,
         min=0.0,
         soft_max=1.0,

@@ -686,12 +686,15 @@ _SUBLAYOUTS = {"row", "column", "box", "split", "column_flow", "grid_flow"}
 class RecordingLayout:
     """Stands in for UILayout (there is none without a window) and checks every call against
     UILayout's RNA: method, keyword names, icons, and that drawn properties, operators, menus
-    and operator settings exist. Records what was drawn."""
+    and operator settings exist. Records what was drawn: ("prop", data, property, disabled,
+    inactive, text, line), ("operator", idname, disabled), ("menu", class name, disabled),
+    ("label", text, disabled); ``line`` tells the rows apart (props of one row share it)."""
 
-    def __init__(self, log: list, disabled: bool = False, inactive: bool = False):
+    def __init__(self, log: list, disabled: bool = False, inactive: bool = False, line=None):
         object.__setattr__(self, "log", log)
         object.__setattr__(self, "disabled", disabled)
         object.__setattr__(self, "inactive", inactive)  # greyed but editable (layout.active)
+        object.__setattr__(self, "line", line)  # a row's own object; None: each prop a line
 
     def __setattr__(self, name, value):
         assert name in _LAYOUT.properties, f"UILayout has no attribute {name}"
@@ -711,11 +714,14 @@ class RecordingLayout:
             if kwargs.get("icon", "NONE") != "NONE":
                 assert kwargs["icon"] in _ICONS, kwargs["icon"]
             if name in _SUBLAYOUTS:
-                return RecordingLayout(self.log, self.disabled, self.inactive)
+                line = object() if name == "row" else self.line
+                return RecordingLayout(self.log, self.disabled, self.inactive, line)
             if name == "prop":
                 data, prop = args
                 assert prop in data.bl_rna.properties, f"{type(data).__name__}.{prop}"
-                self.log.append(("prop", data, prop, self.disabled, self.inactive))
+                text = kwargs.get("text", data.bl_rna.properties[prop].name)
+                line = self.line or object()
+                self.log.append(("prop", data, prop, self.disabled, self.inactive, text, line))
             elif name == "operator":
                 module, op = args[0].split(".")
                 rna = getattr(getattr(bpy.ops, module), op).get_rna_type()  # KeyError: unknown
@@ -723,6 +729,7 @@ class RecordingLayout:
                 return OperatorSettings(rna)
             elif name == "menu":
                 assert hasattr(bpy.types, args[0]), args[0]
+                self.log.append(("menu", args[0], self.disabled))
             elif name == "label":
                 self.log.append(("label", kwargs.get("text", ""), self.disabled))
             return None

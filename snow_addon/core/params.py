@@ -495,7 +495,7 @@ PARAMS: tuple[Param, ...] = (
         0.0,
         1.0,
         None,
-        "On: the snow reflects the sun as real snow does, brightest towards a low sun ahead. "
+        "On: the snow reflects the sun as real snow does, brightest toward a low sun ahead. "
         "Off: the original model's rough, back-reflecting look (on or off)",
         "FACTOR",
         label="Real Sun Reflection",

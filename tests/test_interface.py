@@ -1,0 +1,524 @@
+"""Issue 33: the interface an artist reads at a glance. The controls each panel shows in its
+default state (counted by drawing every panel with a recording layout), the labels and
+tooltips against the rules the issue states, the switches as checkboxes over float sockets,
+presets that stack on two axes, Make It Snow, and nothing failing silently."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from test_addon import RecordingLayout, _sidebar_context, _surface, user_dir  # noqa: E402, F401
+
+import snow_addon  # noqa: E402
+from snow_addon import operators, presets, properties, socket_panels, ui  # noqa: E402
+from snow_addon.blender import compositor, drivers, shader  # noqa: E402
+from snow_addon.blender import scene as snow_scene  # noqa: E402
+from snow_addon.core import params, snowfield  # noqa: E402
+
+# -- the layout recorder: each panel's controls in its default state ------------------------
+
+CONTROLS = ("prop", "operator", "menu")
+
+
+def _panels() -> list[type]:
+    return [cls for cls in ui.CLASSES if issubclass(cls, bpy.types.Panel)]
+
+
+def _parent(cls: type) -> type | None:
+    parent = getattr(cls, "bl_parent_id", "")
+    return next((c for c in _panels() if c.__name__ == parent), None) if parent else None
+
+
+def open_by_default(cls: type) -> bool:
+    """Whether a panel shows its body in a new file: neither it nor a parent starts closed."""
+    while cls is not None:
+        if "DEFAULT_CLOSED" in getattr(cls, "bl_options", set()):
+            return False
+        cls = _parent(cls)
+    return True
+
+
+def under_advanced(cls: type) -> bool:
+    while cls is not None:
+        if cls is ui.SNOW_PT_advanced:
+            return True
+        cls = _parent(cls)
+    return False
+
+
+def panel_logs(context) -> dict[type, list]:
+    """{panel class: what its header and body drew} for every sidebar panel that polls."""
+    out = {}
+    for cls in _panels():
+        if hasattr(cls, "poll") and not cls.poll(context):
+            continue
+        log = []
+        for method in ("draw_header_preset", "draw"):
+            if hasattr(cls, method):
+                stub = type("Stub", (), {})()
+                stub.layout = RecordingLayout(log)
+                getattr(cls, method)(stub, context)
+        out[cls] = log
+    return out
+
+
+def draw_sidebar() -> dict[type, list]:
+    with _sidebar_context():
+        return panel_logs(bpy.context)
+
+
+def controls(log: list) -> list:
+    return [e for e in log if e[0] in CONTROLS]
+
+
+def default_counts(logs: dict) -> dict[str, int]:
+    """{panel label: controls it shows} of the panels open by default."""
+    return {cls.bl_label: len(controls(log)) for cls, log in logs.items() if open_by_default(cls)}
+
+
+def _socket_key(entry) -> str | None:
+    """The core.params key a drawn prop edits (a socket or a toggle), else None."""
+    _kind, data, prop, *_ = entry
+    if isinstance(data, bpy.types.NodeSocket):
+        return next(p.key for p in params.PARAMS if p.socket == data.name)
+    if isinstance(data, properties.SnowMaterialSettings):
+        return prop.removeprefix(properties.TOGGLE_PREFIX)
+    return None
+
+
+def test_the_top_of_the_snow_tab_holds_the_look_level_controls(addon):
+    obj = _surface()
+    logs = draw_sidebar()
+    top = [e for e in controls(logs[ui.SNOW_PT_main]) if e[0] != "operator"]  # not the actions
+    assert len(top) <= 6
+    menus = [e[1] for e in top if e[0] == "menu"]
+    assert menus == ["SNOW_MT_snow_presets", "SNOW_MT_look_presets"]  # the snow kind, the look
+    props = [e for e in top if e[0] == "prop"]
+    assert [_socket_key(e) for e in props[:3]] == ["glint_intensity", "prism_share", "base_color"]
+    assert (props[3][1], props[3][2]) == (bpy.context.scene.snow_illumination, "sun")
+    assert [e[5] for e in props] == ["Sparkle", "Sparkle Color", "Snow Color", "Sun"]
+    # where the color comes from the grains, the whiteness is the grain size
+    obj.active_material.snow_illumination.use_albedo_from_grains = True
+    props = [e for e in controls(draw_sidebar()[ui.SNOW_PT_main]) if e[0] == "prop"]
+    assert _socket_key(props[2]) == "grain_radius" and props[2][5] == "Grain Size"
+
+
+def test_a_new_surface_shows_at_most_twelve_controls_in_the_panels_open_by_default(addon):
+    empty = default_counts(draw_sidebar())
+    _surface()
+    counts = default_counts(draw_sidebar())
+    print("controls open by default: empty file", empty, "new surface", counts)
+    assert sum(counts.values()) <= 12
+    assert list(counts) == ["Snow"]  # every sub-panel starts closed
+    with_all_open = sum(len(controls(log)) for log in draw_sidebar().values())
+    print("controls with every panel open:", with_all_open)
+
+
+def test_the_models_parameters_live_in_closed_advanced_panels(addon):
+    obj = _surface()
+    logs = draw_sidebar()
+    model = {p.key for p in params.PARAMS if p.panel in ("In-Scattering", "Subsurface")}
+    model |= {"thesis_glints", "half_vector_rule", "prism_angle_min", "prism_angle_max"}
+    model |= {"physical_mode", "sun_brf", "snow_albedo", "subsurface_radius", "ice_ior"}
+    model |= {"facet_roughness", "wedge_90_share"}
+    curvature = set(properties.CURVATURE_KEYS) - {"reference_radius"}  # percentile's twin
+    where: dict[str, list[type]] = {}
+    for cls, log in logs.items():
+        for entry in (e for e in log if e[0] == "prop"):
+            key = _socket_key(entry)
+            if key is None and entry[1] == obj.snow_illumination.surface:
+                key = entry[2]
+            if key is not None:
+                where.setdefault(key, []).append(cls)
+    for key in model | curvature:
+        assert where.get(key) and all(under_advanced(c) for c in where[key]), key
+    advanced = [c for c in logs if under_advanced(c)]
+    assert advanced and not any(open_by_default(c) for c in advanced)
+    # every parameter has a place; the top's look-level ones are drawn again in their panels
+    top = {_socket_key(e) for e in logs[ui.SNOW_PT_main] if e[0] == "prop"} - {None}
+    for p in params.PARAMS:
+        homes = [c for c in where.get(p.key, []) if c is not ui.SNOW_PT_main]
+        assert len(homes) == 1, (p.key, homes)
+    assert top <= set(where)
+
+
+def test_the_switches_are_checkboxes_over_float_sockets(addon):
+    material = _surface().active_material
+    node = shader.group_node(material)
+    logs = draw_sidebar()
+    drawn = {e[2]: e for log in logs.values() for e in log if e[0] == "prop"}
+
+    def graph():
+        trees = (material.node_tree, node.node_tree)
+        return [(len(t.nodes), sorted((lk.from_socket.identifier, lk.to_socket.identifier)
+                                      for lk in t.links)) for t in trees]  # fmt: skip
+
+    before = graph()
+    assert len(params.TOGGLES) == 6
+    for key in params.TOGGLES:
+        name = properties.TOGGLE_PREFIX + key
+        assert name in drawn and not any(
+            isinstance(e[1], bpy.types.NodeSocket) and _socket_key(e) == key
+            for log in logs.values()
+            for e in log
+            if e[0] == "prop"
+        ), key
+        assert material.snow_illumination.bl_rna.properties[name].type == "BOOLEAN"
+        socket = node.inputs[params.BY_KEY[key].socket]
+        assert socket.type == "VALUE"  # a float socket (NodeSocketFloat or its Factor subtype)
+        for value in (True, False, True):
+            setattr(material.snow_illumination, name, value)
+            assert socket.default_value == (1.0 if value else 0.0)
+            assert getattr(material.snow_illumination, name) is value
+    assert graph() == before  # socket values only: nothing relinked, EEVEE does not recompile
+
+
+def test_material_properties_draws_the_switches_as_checkboxes(addon):
+    material = _surface().active_material
+    log = []
+    body = RecordingLayout(log)
+    for socket in (s for sockets in socket_panels.panels(material).values() for s in sockets):
+        socket_panels.draw_param(body, material, socket_panels._BY_SOCKET[socket.name].key)
+    toggles = {e[2] for e in log if e[1] == material.snow_illumination}
+    assert toggles == {properties.TOGGLE_PREFIX + k for k in params.TOGGLES}
+    labels = {e[5] for e in log}
+    assert labels == {p.name for p in params.PARAMS}
+
+
+# -- the labels and tooltips against the rules ------------------------------------------------
+
+#: labels an artist cannot read (the issue's list)
+JARGON = (
+    "Mu", "Sigma", "Epsilon", "K_ss", "Beta", "Gamma", "Half-Vector Rule", "Thesis Glints",
+    "Crystal LOD", "Ice IOR", "Wedge 90 Share", "Soot PPM", "Dust PPM", "Sun BRF", "Neighbours",
+    "Percentile", "Normalise",
+)  # fmt: skip
+#: British spellings (Blender writes US English)
+UK = re.compile(
+    r"colour|metre|neighbour|normalis|centre|behaviour|favour|\bgrey|stylis|realis|optimis|"
+    r"recognis|organis|travell|modell|analys|licence|cancelled|towards",
+    re.IGNORECASE,
+)
+#: module paths, code identifiers and formulas have no place in a tooltip
+CODE = re.compile(
+    r"\b(core|blender|scripts)\.[a-z]|\.py\b|\b[a-z]+_[a-z0-9_]+\b|[=^|]|\bV\.L\b|\(1 -"
+)
+#: a number's tooltip names its unit (or says it has none)
+UNITS = (
+    "meter", "millimeter", "degree", "day", "per m²", "per meter", "ppm", "pixel", "vertices",
+    "passes", "percent", "0 to 1", "0 to 2", "no unit", "RGB", "on or off",
+)  # fmt: skip
+#: small words Title Case leaves in lower case (after the first word)
+SMALL = {"a", "an", "and", "as", "at", "by", "for", "from", "in", "of", "on", "or", "the", "to"}
+
+
+def title_case(label: str) -> bool:
+    words = label.replace("(", " ").replace(")", " ").split()
+    for index, word in enumerate(words):
+        for part in word.split("-"):
+            if not part or not part[0].isalpha():
+                continue  # numbers and symbols
+            if not (part[0].isupper() or (index > 0 and part in SMALL)):
+                return False
+    return True
+
+
+def _add_on_properties():
+    """(owner, RNA property) of every setting the add-on adds: its property groups' and its
+    operators' (Blender's own AddObjectHelper settings left out)."""
+    own = {"rna_type", "name", "align", "location", "rotation"}
+    owners = [(cls.__name__, cls.bl_rna) for cls in properties.CLASSES]
+    owners += [
+        (cls.bl_idname, getattr(bpy.ops.snow, cls.bl_idname.split(".")[1]).get_rna_type())
+        for cls in operators.CLASSES
+    ]
+    for owner, rna in owners:
+        for prop in rna.properties:
+            if prop.identifier not in own and prop.name:
+                yield owner, prop
+
+
+def _texts() -> tuple[list, list, list]:
+    """(labels, tooltips, numbers): every UI name and tooltip the add-on shows, and the
+    (label, tooltip, kind) of every number (the shading parameters' are the material's)."""
+    labels, tooltips, numbers = [], [], []
+    for owner, prop in _add_on_properties():
+        labels.append((owner, prop.name))
+        tooltips.append((f"{owner}.{prop.identifier}", prop.description))
+        if prop.type in ("FLOAT", "INT"):
+            kind = (prop.type, prop.subtype, getattr(prop, "unit", "NONE"))
+            numbers.append((prop.name, prop.description, kind))
+        for item in getattr(prop, "enum_items", ()):
+            labels.append((owner, item.name))
+            tooltips.append((f"{owner}.{prop.identifier}.{item.identifier}", item.description))
+    for p in params.PARAMS:  # the node sockets' tooltips (Material Properties, node editor)
+        labels.append(("socket", p.name))
+        tooltips.append((p.key, p.description))
+    for cls in ui.CLASSES + operators.CLASSES + socket_panels.CLASSES:
+        labels.append((cls.__name__, cls.bl_label))
+        if cls.__doc__ and issubclass(cls, (bpy.types.Operator, bpy.types.Menu)):
+            tooltips.append((cls.__name__, " ".join(cls.__doc__.split())))
+    return labels, tooltips, numbers
+
+
+def test_every_label_and_tooltip_follows_the_rules(addon):
+    _surface()
+    labels, tooltips, numbers = _texts()
+    for log in draw_sidebar().values():  # the labels drawn in place of the property names
+        labels += [("drawn", e[5]) for e in log if e[0] == "prop" and e[5]]
+    jargon = {j.lower() for j in JARGON}
+    for owner, label in labels:
+        assert title_case(label), f"{owner}: '{label}' is not in Title Case"
+        assert label.lower() not in jargon, f"{owner}: '{label}' is jargon"
+        assert not UK.search(label), f"{owner}: '{label}' is not US English"
+    for where, text in tooltips:
+        assert text, f"{where} has no tooltip"
+        assert "thesis" not in text.lower(), f"{where}: '{text}' says 'thesis'"
+        assert not CODE.search(text), f"{where}: '{text}' reads as code or a formula"
+        assert not UK.search(text), f"{where}: '{text}' is not US English"
+    kinds: dict[str, set] = {}
+    for label, text, kind in numbers:
+        assert any(unit in text for unit in UNITS), f"'{label}': '{text}' names no unit"
+        kinds.setdefault(label, set()).add(kind)
+    reused = {label: k for label, k in kinds.items() if len(k) > 1}
+    assert not reused, f"labels with two units: {reused}"
+
+
+def test_the_rules_catch_what_the_issue_found():
+    """The lint's own check: the labels and tooltips the issue quoted fail it."""
+    assert not title_case("Micro relief") and not title_case("Fresh powder")
+    assert title_case("Use Active Light as Sun") and title_case("Wind-Packed")
+    for text in ("Exponent on (1 - V.L)/2", "(core.snowfield)", "(blender.shader_brf)",
+                 "reads snow_relative_height"):  # fmt: skip
+        assert CODE.search(text), text
+    assert UK.search("Neighbours") and UK.search("Normalise")
+    assert not any(u in "Days since the snowfall" for u in UNITS[1:3])
+
+
+# -- presets that stack ---------------------------------------------------------------------
+
+
+def _apply(name: str):
+    path = presets.builtin_presets()[name]
+    assert bpy.ops.snow.preset_apply(filepath=str(path)) == {"FINISHED"}
+
+
+def test_snow_and_look_presets_stack(addon):
+    material = _surface().active_material
+    fresh = presets.load_preset("fresh_powder")
+    overcast = presets.load_preset("overcast")
+    _apply("fresh_powder")
+    _apply("overcast")
+    got = shader.get_params(material)
+    assert presets.matches(fresh, got) and presets.matches(overcast, got)  # both kept
+    _apply("low_sun_glitter")
+    got = shader.get_params(material)
+    assert presets.matches(fresh, got)  # the look changed, the snow stayed
+    assert got["glint_intensity"] == pytest.approx(2.0)
+    _apply("dirty_spring")
+    got = shader.get_params(material)
+    assert presets.matches(presets.load_preset("low_sun_glitter"), got)  # the look stayed
+    assert got["grain_radius"] == pytest.approx(0.8e-3)
+    assert ui.current_preset(material, "snow") == "Dirty Spring Snow"
+    assert ui.current_preset(material, "look") == "Low Sun Glitter"
+    shader.set_params(material, {"glint_intensity": 7.0})
+    assert ui.current_preset(material, "look") == "Custom Look"
+    # a Snow preset sets the surface type and age of new surfaces and of the active one
+    surface = bpy.context.active_object.snow_illumination.surface
+    assert (surface.surface_type, surface.age) == ("melt", 60.0)
+    assert bpy.context.scene.snow_illumination.surface.surface_type == "melt"
+    assert bpy.context.scene.snow_cover.top_type == "melt"
+
+
+def test_no_preset_removes_the_compositors_bloom(addon):
+    _surface()
+    scene = bpy.context.scene
+    assert bpy.ops.snow.setup_bloom() == {"FINISHED"}
+    for name in presets.builtin_presets():
+        _apply(name)
+        assert compositor.bloom_mode(scene) == scene.snow_illumination.bloom_mode != "off", name
+    operators.apply_bloom(scene, {"mode": "off", "strength": 3.0})  # an older user preset
+    assert compositor.bloom_mode(scene) != "off" and scene.snow_illumination.bloom_strength == 0
+
+
+def test_reset_a_new_material_and_the_default_preset_are_one_look(addon):
+    material = _surface().active_material
+    default = presets.load_preset("default")
+    assert presets.matches(default, shader.get_params(material))  # a new material
+    assert ui.current_preset(material, "look") == "Default"
+    assert ui.current_preset(material, "snow") == "Default Snow"
+    _apply("thesis")
+    _apply("fresh_powder")
+    assert bpy.ops.snow.reset_defaults() == {"FINISHED"}
+    assert presets.matches(default, shader.get_params(material))
+    assert operators.SNOW_OT_reset_defaults.bl_label == "Reset to Default Look"
+    # the Default look's snow is the Default Snow preset's
+    assert presets.matches(presets.load_preset("default_snow"), default["shading"])
+
+
+def test_preset_menus_list_each_axis_with_its_descriptions_as_tooltips(addon):
+    _surface()
+    for menu, axes in (
+        (ui.SNOW_MT_snow_presets, ("snow",)),
+        (ui.SNOW_MT_look_presets, ("look", "")),
+    ):
+        log = []
+        stub = type("Stub", (), {})()
+        stub.layout = RecordingLayout(log)
+        menu.draw(stub, bpy.context)
+        applied = [e for e in log if e[0] == "operator" and e[1] == "snow.preset_apply"]
+        want = [n for n in presets.builtin_presets() if presets.load_preset(n)["axis"] in axes]
+        assert len(applied) == len(want), menu
+    path = presets.builtin_presets()["overcast"]
+    settings = type("Properties", (), {"filepath": str(path)})()
+    tip = operators.SNOW_OT_preset_apply.description(bpy.context, settings)
+    assert tip == presets.load_preset("overcast")["description"]
+
+
+def test_a_saved_preset_keeps_its_axis(addon, user_dir):  # noqa: F811 (the fixture)
+    material = _surface().active_material
+    _apply("old_coarse")
+    assert bpy.ops.snow.preset_save(name="Mine", axis="snow") == {"FINISHED"}
+    saved = presets.load_preset(user_dir / "mine.toml")
+    assert saved["axis"] == "snow" and set(saved["shading"]) == set(presets.SNOW_KEYS)
+    assert saved["surface"]["surface_type"] == "melt"
+    _apply("overcast")
+    assert bpy.ops.snow.preset_save(name="Gray Day", axis="look") == {"FINISHED"}
+    look = presets.load_preset(user_dir / "gray_day.toml")
+    assert not set(look["shading"]) & set(presets.SNOW_KEYS) and look["bloom"]
+    assert ui.current_preset(material, "snow") == "Old Coarse Snow"  # built-ins come first
+
+
+# -- Make It Snow ---------------------------------------------------------------------------
+
+
+@pytest.fixture
+def factory():
+    """Blender's factory startup file (a cube, a point light, a camera) with the add-on."""
+    bpy.ops.wm.read_factory_settings()
+    snow_addon.register()
+    yield bpy.context.scene
+    snow_addon.unregister()
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def test_make_it_snow_from_factory_settings(factory, capfd):
+    scene = factory
+    assert {o.type for o in scene.objects} == {"MESH", "LIGHT", "CAMERA"}
+    assert not snow_addon.operators.scene_suns(scene)
+    bpy.ops.ed.undo_push(message="before")
+    for obj in scene.objects:
+        obj.select_set(False)  # none selected: the scene's meshes
+    assert bpy.ops.snow.make_it_snow("EXEC_DEFAULT", True) == {"FINISHED"}  # an undo step
+    cube = bpy.data.objects["Cube"]
+    assert cube.snow_illumination.is_snow
+    sun = scene.snow_illumination.sun
+    assert sun is not None and sun.data.type == "SUN"
+    material = bpy.data.materials["Snow"]
+    assert drivers.bound_sun(material) == sun
+    assert not snow_scene.world_is_plain(scene.world)  # the gray world got a sky
+    assert scene.view_settings.view_transform == "Standard"
+    out = capfd.readouterr().out
+    assert "Make It Snow: snow on 'Cube'; sun 'Snow Sun' added; sky 'Snow Sky' added" in out
+    bpy.ops.ed.undo()  # one step
+    assert not bpy.data.objects["Cube"].snow_illumination.is_snow
+    scene = bpy.context.scene  # undo reloads the file's data
+    assert "Snow Sun" not in bpy.data.objects and scene.snow_illumination.sun is None
+    assert snow_scene.world_is_plain(scene.world)
+
+
+def test_make_it_snow_binds_the_scenes_sun_and_snows_the_selection(addon):
+    scene = addon
+    bpy.ops.object.light_add(type="SUN")
+    lamp = bpy.context.active_object
+    bpy.ops.mesh.primitive_cube_add()
+    first = bpy.context.active_object
+    bpy.ops.mesh.primitive_plane_add(location=(4, 0, 0))
+    second = bpy.context.active_object
+    for obj in scene.objects:
+        obj.select_set(obj == second)
+    assert bpy.ops.snow.make_it_snow() == {"FINISHED"}
+    assert second.snow_illumination.is_snow and not first.snow_illumination.is_snow
+    assert scene.snow_illumination.sun == lamp and len(operators.scene_suns(scene)) == 1
+    assert drivers.bound_sun(bpy.data.materials["Snow"]) == lamp
+
+
+def test_apply_binds_a_scenes_only_sun_without_the_sun_panel(addon):
+    bpy.ops.object.light_add(type="SUN")
+    lamp = bpy.context.active_object
+    bpy.ops.mesh.primitive_cube_add()
+    assert bpy.ops.snow.apply() == {"FINISHED"}
+    assert bpy.context.scene.snow_illumination.sun == lamp
+    assert drivers.bound_sun(bpy.data.materials["Snow"]) == lamp
+
+
+def test_make_it_snow_in_an_empty_scene_adds_a_surface_and_a_camera(addon):
+    scene = addon
+    scene.snow_illumination.surface.resolution = 16
+    assert bpy.ops.snow.make_it_snow() == {"FINISHED"}
+    obj = bpy.context.active_object
+    assert obj.snow_illumination.is_snow_surface and len(obj.data.vertices) == 256
+    assert scene.camera is not None and scene.snow_illumination.sun is not None
+
+
+def test_make_it_snow_is_in_the_add_menu_and_the_snow_tab(addon):
+    entries = list(bpy.types.VIEW3D_MT_add._dyn_ui_initialize())
+    assert ui.draw_add_make_it_snow in entries
+    log = draw_sidebar()[ui.SNOW_PT_main]
+    assert ("operator", "snow.make_it_snow", False) in log
+
+
+# -- nothing silent -------------------------------------------------------------------------
+
+
+def test_a_callback_error_shows_in_the_panel(addon):
+    obj = _surface(resolution=10)
+    bpy.ops.object.mode_set(mode="EDIT")
+    obj.snow_illumination.surface.resolution = 20  # cannot rebuild in Edit Mode
+    message = obj.snow_illumination.update_message
+    assert message.startswith("Not updated: ") and "Object Mode" in message
+    logs = draw_sidebar()
+    assert ("label", message, False) in logs[ui.SNOW_PT_main]
+    bpy.ops.object.mode_set(mode="OBJECT")
+    obj.snow_illumination.surface.resolution = 12  # a change that runs clears it
+    assert obj.snow_illumination.update_message == "" and len(obj.data.vertices) == 144
+
+
+def test_no_slider_starts_a_long_operation(addon, monkeypatch):
+    monkeypatch.setattr(properties, "LIVE_VERTEX_LIMIT", 100)
+    obj = _surface(resolution=12)
+    obj.snow_illumination.surface.curvature_method = "quadric"
+    assert obj.snow_illumination.pending == "CURVATURE"
+    assert not any(callable(getattr(properties, n, None)) for n in ("run_staged",))
+    logs = draw_sidebar()
+    assert ("operator", "snow.recompute", False) in logs[ui.SNOW_PT_curvature]  # the button
+
+
+def test_add_snow_surface_redo_panel_is_lean_and_greys_what_the_type_ignores(addon):
+    settings = bpy.context.window_manager.operator_properties_last("snow.add_surface")
+    for surface_type, unread in (
+        ("wind_packed", snowfield.THESIS_KEYS),
+        ("thesis", snowfield.TYPE_KEYS),
+    ):
+        settings.surface_type = surface_type
+        log = []
+        operators.SNOW_OT_add_surface.draw(_RedoStub(RecordingLayout(log), settings), None)
+        props = [e for e in log if e[0] == "prop"]
+        assert len({e[6] for e in props}) <= 10  # rows
+        assert {e[2] for e in props} == set(properties.TERRAIN_KEYS)
+        assert {e[2] for e in props if e[4]} == set(unread), surface_type  # greyed
+
+
+class _RedoStub:
+    """Add Snow Surface's ``self`` in its redo panel: a layout, and its settings."""
+
+    def __init__(self, layout, settings):
+        self.layout = layout
+        self._settings = settings
+
+    def __getattr__(self, name):
+        return getattr(self._settings, name)
