@@ -44,7 +44,15 @@ def test_builtin_presets_exist_and_load():
     for name in names:
         preset = presets.load_preset(name)
         assert preset["name"] and preset["description"], name
-        assert set(preset["shading"]) == set(params.BY_KEY), name
+        shading = set(preset["shading"])
+        if preset["axis"] == "":  # a whole look: every parameter
+            assert shading == set(params.BY_KEY), name
+        elif preset["axis"] == "snow":  # the snow only, and its surface
+            assert shading <= set(presets.SNOW_KEYS) and preset["surface"], name
+        else:  # light and look: never the snow
+            assert shading and not shading & set(presets.SNOW_KEYS), name
+    axes = {presets.load_preset(n)["axis"] for n in names}
+    assert axes == {"snow", "look", ""}
 
 
 def test_thesis_preset_is_the_thesis():
@@ -100,7 +108,7 @@ def test_variant_presets_differ_from_the_thesis_where_they_say():
     default = presets.load_preset("default")["shading"]
     assert (default["relative_suppression"], default["floor"]) == (1.0, 0.3)
     assert presets.load_preset("overcast")["shading"]["glint_intensity"] == 0.0
-    assert presets.load_preset("overcast")["bloom"] == {"mode": "off"}
+    assert presets.load_preset("overcast")["bloom"] == {"strength": 0.0}  # kept, adds nothing
     glitter = presets.load_preset("low_sun_glitter")
     assert glitter["shading"]["half_vector_rule"] == 1.0 and glitter["bloom"]["mode"] == "gaussian"
 
@@ -277,3 +285,65 @@ def test_physical_presets_have_the_models_albedo():
         want = tuple(snow_optics.albedo_rgb(*snow))
         assert shading["snow_albedo"] == pytest.approx(want, abs=0.005), name
         assert shading["base_color"] == shading["snow_albedo"] and shading["physical_mode"] == 1.0
+
+
+# -- the two axes (issue 33) -----------------------------------------------------------------
+
+
+def test_axis_presets_keep_what_they_do_not_list():
+    """A Snow or Light & Look preset is not completed with defaults: applied over each other,
+    each keeps the other's values (the rule a merge of the two must follow)."""
+    snow, look = presets.load_preset("fresh_powder"), presets.load_preset("overcast")
+    assert not set(snow["shading"]) & set(look["shading"])
+    material = {**presets.load_preset("thesis")["shading"]}
+    for preset in (snow, look, snow):
+        material.update(preset["shading"])
+    assert presets.matches(snow, material) and presets.matches(look, material)
+    assert not presets.matches(presets.load_preset("low_sun_glitter"), material)
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ('axis = "snow"\n[shading]\nglint_intensity = 2.0', ["glint_intensity", "Light & Look"]),
+        ('axis = "snow"\n[bloom]\nstrength = 2.0', ["[bloom]", "Snow preset"]),
+        ('axis = "look"\n[shading]\ngrain_radius = 0.001', ["grain_radius", "Snow setting"]),
+        ('axis = "look"\n[surface]\nage = 3.0', ["[surface]", "Snow preset"]),
+        ("[surface]\nage = 3.0", ["[surface]", "Snow preset"]),
+        ('axis = "snow"\n[surface]\nsurface_type = "ice"', ["surface_type", "wind_packed"]),
+        ('axis = "snow"\n[surface]\nage = -1', ["age", "0 to 365 days"]),
+        ('axis = "snow"\n[surface]\nresolution = 9', ["resolution", "surface_type, age"]),
+        ('axis = "sky"', ["axis", "snow", "look"]),
+    ],
+)
+def test_axis_rules_are_explained(tmp_path, text, words):
+    path = write(tmp_path, "schema = 1\n" + text + "\n")
+    with pytest.raises(ValueError) as err:
+        presets.load_preset(path)
+    for word in words:
+        assert word in str(err.value), (word, str(err.value))
+
+
+def test_a_user_preset_saved_before_the_axes_is_a_whole_look(tmp_path):
+    """An older save: every key, no axis, bloom mode "off", an old key name."""
+    shading = "\n".join(f"{k} = {v!r}" for k, v in {"sigma": 0.07, "relative": 1.0}.items())
+    path = write(tmp_path, f'schema = 1\nname = "Mine"\n[shading]\n{shading}\n[bloom]\n'
+                 'mode = "off"\n', "mine.toml")  # fmt: skip
+    preset = presets.load_preset(path)
+    assert preset["axis"] == "" and set(preset["shading"]) == set(params.BY_KEY)
+    assert preset["shading"]["relative_suppression"] == 1.0  # RENAMED_KEYS
+    assert preset["shading"]["mu"] == params.BY_KEY["mu"].default  # completed, as before
+    assert preset["bloom"] == {"mode": "off"}  # read; applying it keeps the compositor's bloom
+
+
+def test_an_axis_preset_round_trips_with_its_surface(tmp_path):
+    values = {
+        "name": "Crusty",
+        "axis": "snow",
+        "shading": {"grain_radius": 0.0012, "soot_ppm": 0.1},
+        "surface": {"surface_type": "sastrugi", "age": 12.5},
+    }
+    path = presets.save_preset(tmp_path / "crusty.toml", values)
+    back = presets.load_preset(path)
+    assert back["axis"] == "snow" and back["surface"] == values["surface"]
+    assert back["shading"] == values["shading"]  # not completed: a Snow preset
