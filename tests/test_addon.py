@@ -22,6 +22,7 @@ from snow_addon.core import cover as core_cover  # noqa: E402
 from snow_addon.core import curvature, fields, names, params, snow_optics  # noqa: E402
 
 OPERATORS = (
+    "make_it_snow",
     "add_surface",
     "apply",
     "recompute",
@@ -35,8 +36,10 @@ OPERATORS = (
 )
 
 
-#: material settings drawn beside the params: the extras and the Physical panel's albedo swatch
-EXTRAS = {key for keys in ui.PANEL_EXTRAS.values() for key in keys} | {"grain_albedo"}
+#: material settings drawn beside the params: the extras, the Grains panel's albedo swatch and
+#: the checkboxes of the on/off parameters
+TOGGLES = {properties.TOGGLE_PREFIX + key for key in params.TOGGLES}
+EXTRAS = {key for keys in ui.PANEL_EXTRAS.values() for key in keys} | {"grain_albedo"} | TOGGLES
 
 
 def f32(x: float) -> float:
@@ -92,14 +95,16 @@ def _mesh_state(obj) -> tuple:
 
 def test_register_unregister_register_leaves_nothing_behind(blank):
     handlers, menu = _handler_counts(), _add_menu_entries()
+    add = list(bpy.types.VIEW3D_MT_add._dyn_ui_initialize())
     for _ in range(2):
         snow_addon.register()
         assert hasattr(bpy.types.Scene, "snow_illumination") and hasattr(
             bpy.types.Material, "snow_illumination"
         )
         assert all(_op_registered(name) for name in OPERATORS)
-        assert hasattr(bpy.types, "SNOW_PT_main") and hasattr(bpy.types, "SNOW_MT_presets")
+        assert hasattr(bpy.types, "SNOW_PT_main") and hasattr(bpy.types, "SNOW_MT_look_presets")
         assert ui.draw_add_menu in _add_menu_entries()
+        assert ui.draw_add_make_it_snow in bpy.types.VIEW3D_MT_add._dyn_ui_initialize()
         snow_addon.unregister()
         for owner in (bpy.types.Scene, bpy.types.Object, bpy.types.Material):
             assert not hasattr(owner, "snow_illumination")
@@ -109,6 +114,7 @@ def test_register_unregister_register_leaves_nothing_behind(blank):
         with pytest.raises(KeyError):
             bpy.ops.snow.add_surface.get_rna_type()
         assert _add_menu_entries() == menu
+        assert list(bpy.types.VIEW3D_MT_add._dyn_ui_initialize()) == add
         assert _handler_counts() == handlers
 
 
@@ -358,13 +364,13 @@ def test_large_meshes_wait_for_the_buttons_instead_of_freezing(addon, monkeypatc
     assert np.allclose(mesh.read_attribute(obj.data, names.ATTR_CURVATURE), want, atol=1e-5)
 
 
-def test_an_update_in_edit_mode_changes_nothing(addon, capsys):
+def test_an_update_in_edit_mode_changes_nothing(addon):
     obj = _surface(resolution=10)
     bpy.ops.object.mode_set(mode="EDIT")
     obj.snow_illumination.surface.resolution = 20
     bpy.ops.object.mode_set(mode="OBJECT")
     assert len(obj.data.vertices) == 100
-    assert "switch to Object Mode" in capsys.readouterr().out
+    assert "switch to Object Mode" in obj.snow_illumination.update_message  # the panel shows it
 
 
 # -- Apply Snow to Selected ------------------------------------------------------------------
@@ -538,13 +544,13 @@ def test_setup_bloom_and_live_bloom_settings(addon):
     assert compositor.bloom_mode(scene) == "off"
 
 
-def test_reset_to_thesis_defaults(addon):
+def test_reset_to_the_default_look(addon):
     material = _surface().active_material
     material.snow_illumination.mu = 0.25
     material.snow_illumination.base_color = (0.5, 0.5, 0.5)
     assert bpy.ops.snow.reset_defaults() == {"FINISHED"}
     got = shader.get_params(material)
-    for key, value in params.defaults().items():
+    for key, value in presets.load_preset("default")["shading"].items():
         assert np.allclose(got[key], value, rtol=1e-6), key
 
 
@@ -556,7 +562,7 @@ def test_shading_properties_come_from_the_params_table(addon):
     assert set(rna.keys()) - {"rna_type", "name"} == set(params.BY_KEY) | EXTRAS
     for p in params.PARAMS:
         prop = rna[p.key]
-        assert prop.description == p.description and prop.name == p.socket
+        assert prop.description == p.description and prop.name == p.name
         assert (prop.hard_min, prop.hard_max) == pytest.approx((p.min, p.max))
         assert (prop.soft_min, prop.soft_max) == pytest.approx((p.soft_min, p.soft_max))
         if p.kind == "color":
@@ -630,7 +636,7 @@ def test_preset_save_load_round_trip(addon, user_dir):
     material.snow_illumination.base_color = (0.9, 0.8, 0.7)
     bpy.context.scene.snow_illumination.bloom_mode = "glare"
     saved = shader.get_params(material)
-    assert bpy.ops.snow.preset_save(name="My Look") == {"FINISHED"}
+    assert bpy.ops.snow.preset_save(name="My Look", axis="whole") == {"FINISHED"}
     path = user_dir / "my_look.toml"
     assert presets.load_preset(path)["name"] == "My Look"
     assert presets.load_preset(path)["bloom"]["mode"] == "glare"
@@ -806,8 +812,11 @@ def test_panels_draw_in_object_mode(addon, user_dir):
     assert material_props == EXTRAS
     sockets = [e for e in log if e[0] == "prop" and isinstance(e[1], bpy.types.NodeSocket)]
     node = shader.group_node(obj.active_material)
-    # every parameter is its group node socket (keyframable), drawn once
-    assert sorted(e[1].name for e in sockets) == sorted(p.socket for p in params.PARAMS)
+    # every parameter but the on/off ones is its group node socket (keyframable), drawn once in
+    # its panel; the top of the tab repeats the look-level ones
+    top = [params.BY_KEY[k].socket for k in ui.look_keys(obj.active_material)]
+    want = [p.socket for p in params.PARAMS if p.key not in params.TOGGLES] + top
+    assert sorted(e[1].name for e in sockets) == sorted(want)
     assert all(e[1].node == node and e[2] == "default_value" for e in sockets)
     assert ("operator", "wm.url_open", False) in log  # the Help button
     assert ("SnowSceneSettings", "bloom_strength") in drawn
@@ -815,7 +824,7 @@ def test_panels_draw_in_object_mode(addon, user_dir):
     assert {e[2] for e in surface_props} >= set(properties.TERRAIN_KEYS)
     assert not any(e[3] for e in surface_props)  # editable
     assert any(e[0] == "label" and e[1].startswith("Min: ") for e in log)  # kH statistics
-    assert any(e[0] == "label" and e[1].startswith("Crystal LOD: 'Scene' has no") for e in log)
+    assert any(e[0] == "label" and e[1].startswith("Smallest Crystal: 'Scene' has no") for e in log)
     bpy.ops.object.camera_add()  # a camera after the snow: the dead drivers come back
     bpy.context.scene.camera = bpy.context.active_object
     bpy.context.view_layer.objects.active = obj
@@ -824,7 +833,7 @@ def test_panels_draw_in_object_mode(addon, user_dir):
     with _sidebar_context():
         log = _draw_all(bpy.context)
     pixel = 36.0 / 50.0 / 1920.0 * 1000.0  # mm per metre of a 50 mm lens at 1920 px
-    assert ("label", f"Crystal LOD follows 'Camera': pixel {pixel:.3g} mm per m", False) in log
+    assert ("label", f"Smallest Crystal follows 'Camera': pixel {pixel:.3g} mm per m", False) in log
     preset_ops = [e for e in log if e[0] == "operator" and e[1] == "snow.preset_apply"]
     assert len(preset_ops) == len(presets.builtin_presets()) + 1  # built-ins and the user one
     assert ui.preset_title(presets.builtin_presets()["epsilon_0_1"]) == "Epsilon -0.1 (Figure 23)"
@@ -873,7 +882,9 @@ def test_panels_draw_in_edit_mode_with_mesh_actions_greyed(addon):
             e[1] == obj.active_material.snow_illumination or isinstance(e[1], bpy.types.NodeSocket)
         )
     ]
-    assert len(shading) == len(params.PARAMS) + len(EXTRAS) and not any(e[3] for e in shading)
+    top = len(ui.look_keys(obj.active_material))  # the top of the tab repeats them
+    want = len(params.PARAMS) - len(params.TOGGLES) + len(EXTRAS) + top
+    assert len(shading) == want and not any(e[3] for e in shading)
 
 
 def test_a_new_snow_material_starts_from_the_product_look(addon):

@@ -304,12 +304,16 @@ class _PanelLayout(_Recorder):
         self.props.append((data, prop))
 
 
-def test_material_properties_panel_draws_every_socket_once(blank):
+def test_material_properties_panel_draws_every_socket_once(addon):
     material = shader.ensure_material()
     layout = _PanelLayout()
     stub = types.SimpleNamespace(layout=layout)
     socket_panels.SNOW_PT_material.draw(stub, types.SimpleNamespace(material=material))
     drawn = [data for data, prop in layout.props if prop == "default_value"]
-    assert sorted(s.name for s in drawn) == sorted(p.socket for p in params.PARAMS)
+    toggles = [prop for data, prop in layout.props if data == material.snow_illumination]
+    # the on/off parameters as checkboxes over their sockets, the others as the sockets
+    assert sorted(toggles) == sorted("use_" + key for key in params.TOGGLES)
+    want = [p.socket for p in params.PARAMS if p.key not in params.TOGGLES]
+    assert sorted(s.name for s in drawn) == sorted(want)
     assert all(s.node == shader.group_node(material) for s in drawn)
     assert len(layout.panels) == len(socket_panels.panels(material))

@@ -1,7 +1,7 @@
-"""Issue 20: a curvature setting changed in the sidebar on a mesh too large to follow live is
-recomputed by Recompute Curvature in steps (as the operator runs in the UI: progress, Escape
-cancels) once the setting rests, not only marked pending. Timers do not fire in background
-Blender, so the tests call the timer's function themselves."""
+"""A curvature setting changed in the sidebar on a mesh too large to follow live marks it
+pending and waits for the Recompute Curvature button, which runs in steps (progress, "Esc to
+cancel"). Issue 20 started that operator by itself once the slider rested; issue 33 asks that
+no long operation start from a slider, so the button does it."""
 
 from __future__ import annotations
 
@@ -23,26 +23,16 @@ def large(addon, monkeypatch):
     return bpy.context.active_object
 
 
-def test_a_rested_curvature_change_is_recomputed_by_the_staged_operator(large, monkeypatch):
-    monkeypatch.setattr(properties, "STAGED_DELAY", 0.0)
+def test_a_curvature_change_on_a_large_mesh_waits_for_the_button(large):
     before = mesh.read_attribute(large.data, names.ATTR_MEAN_CURVATURE)
     large.snow_illumination.surface.curvature_method = "quadric"
     assert large.snow_illumination.pending == "CURVATURE"  # at once: nothing computed yet
     assert np.array_equal(mesh.read_attribute(large.data, names.ATTR_MEAN_CURVATURE), before)
-    assert bpy.app.timers.is_registered(properties.run_staged)
-    assert properties.run_staged() is None  # the timer's call: done, not to be called again
+    large.snow_illumination.surface.percentile = 90.0  # a dragged slider: still nothing
+    assert np.array_equal(mesh.read_attribute(large.data, names.ATTR_MEAN_CURVATURE), before)
+    assert bpy.ops.snow.recompute("INVOKE_DEFAULT") == {"FINISHED"}  # the button
     assert large.snow_illumination.pending == "NONE"
     world, tris = mesh.world_geometry(large)
     want = curvature.mean_curvature(world, tris, method="quadric", neighbours=9)
     got = mesh.read_attribute(large.data, names.ATTR_MEAN_CURVATURE)
     assert np.allclose(got, want, atol=1e-4) and not np.allclose(got, before, atol=1e-2)
-
-
-def test_a_setting_still_moving_waits_and_nothing_is_computed(large, monkeypatch):
-    monkeypatch.setattr(properties, "STAGED_DELAY", 60.0)
-    before = mesh.read_attribute(large.data, names.ATTR_MEAN_CURVATURE)
-    large.snow_illumination.surface.curvature_method = "quadric"
-    wait = properties.run_staged()
-    assert wait is not None and 59.0 < wait <= 60.0  # asks to be called again when it rests
-    assert large.snow_illumination.pending == "CURVATURE"
-    assert np.array_equal(mesh.read_attribute(large.data, names.ATTR_MEAN_CURVATURE), before)
