@@ -291,9 +291,9 @@ def test_a_deleted_track_curve_is_left_out_of_the_rebuild(addon, capsys):
         log = _draw_all(bpy.context)
     assert ("label", "'Skis' deleted: its track goes at the next rebuild", False) in log
     assert ("label", "Tracks along 1 curve: kept when rebuilt", False) in log
-    capsys.readouterr()
     surface.snow_illumination.surface.seed = 3  # rebuilt: no traceback, the deleted one left out
-    assert "track curve 'Skis' was deleted: its track is left out" in capsys.readouterr().out
+    message = surface.snow_illumination.update_message  # the panel shows it
+    assert "track curve 'Skis' was deleted: its track is left out" in message
     _assert_furrow(surface, 0.5, path)
     v, base = mesh.read_vertices(surface.data), _base(surface)
     skis = np.abs(v[:, 1] + 0.5) < ski.gauge / 2 + ski.width  # where the skis were
