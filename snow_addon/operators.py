@@ -626,6 +626,14 @@ class SNOW_OT_setup_bloom(bpy.types.Operator):
     bl_label = "Set Up Bloom"
     bl_options = {"REGISTER", "UNDO"}
 
+    @classmethod
+    def poll(cls, context):
+        scene = context.scene
+        if scene.snow_illumination.bloom_mode == "off" and compositor.bloom_mode(scene) == "off":
+            cls.poll_message_set("Bloom is Off and the compositor has none: pick a bloom mode")
+            return False
+        return True
+
     def execute(self, context):
         scene, settings = context.scene, context.scene.snow_illumination
         try:
@@ -936,7 +944,7 @@ class SNOW_OT_add_cover(_Stepped, bpy.types.Operator):
 
     bl_idname = "snow.add_cover"
     bl_label = "Add Snow Cover"
-    bl_options = {"REGISTER", "UNDO", "PRESET"}  # the redo panel's preset menu
+    bl_options = {"REGISTER", "UNDO"}  # its top follows the Snow presets (apply_surface)
     __annotations__ = properties.cover_fields()
 
     @classmethod

@@ -271,9 +271,10 @@ def test_a_windows_device_name_is_saved_renamed_with_a_message(addon, user_dir):
     assert sorted(presets.user_presets()) == ["con_preset"]
 
 
-def test_add_snow_cover_has_redo_panel_presets(addon):
+def test_add_snow_cover_has_no_preset_system_of_its_own(addon):
+    """One preset system (issue 33): the cover's top follows the Snow presets' surface type."""
     cls = bpy.types.Operator.bl_rna_get_subclass_py("SNOW_OT_add_cover")
-    assert {"REGISTER", "UNDO", "PRESET"} <= cls.bl_options
+    assert {"REGISTER", "UNDO"} <= cls.bl_options and "PRESET" not in cls.bl_options
 
 
 def test_registered_menus_hold_registered_operators(addon):

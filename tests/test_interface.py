@@ -522,3 +522,15 @@ class _RedoStub:
 
     def __getattr__(self, name):
         return getattr(self._settings, name)
+
+
+def test_a_button_that_would_do_nothing_is_greyed_with_its_reason(addon):
+    settings = addon.snow_illumination
+    settings.bloom_mode = "off"  # no bloom in the compositor, none to set up
+    with pytest.raises(RuntimeError, match="pick a bloom mode"):
+        bpy.ops.snow.setup_bloom()
+    settings.bloom_mode = "gaussian"
+    assert bpy.ops.snow.setup_bloom() == {"FINISHED"}
+    assert compositor.bloom_mode(addon) == "gaussian"
+    settings.bloom_mode = "off"  # removes the bloom at once: the button has nothing left
+    assert compositor.bloom_mode(addon) == "off" and not bpy.ops.snow.setup_bloom.poll()
