@@ -53,6 +53,9 @@ def panels(material: bpy.types.Material) -> dict[str, list[bpy.types.NodeSocket]
 
 
 _BY_SOCKET = {p.socket: p for p in params.PARAMS}
+#: the panel titles of core.params by their lower case: a group saved with an older spelling
+#: ("Micro relief") shows today's
+_TITLES = {p.panel.lower(): p.panel for p in params.PARAMS}
 
 
 def draw_param(layout, material: bpy.types.Material, key: str) -> None:
@@ -94,7 +97,7 @@ class SNOW_PT_material(bpy.types.Panel):
         for order, (title, sockets) in enumerate(panels(material).items()):
             slug = "".join(c if c.isalnum() else "_" for c in title.lower())
             header, body = layout.panel(f"SNOW_PT_material_{slug}", default_closed=order > 0)
-            header.label(text=title)
+            header.label(text=_TITLES.get(title.lower(), title))
             if body is not None:
                 for socket in sockets:
                     draw_param(body, material, _BY_SOCKET[socket.name].key)

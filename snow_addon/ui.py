@@ -98,6 +98,21 @@ class SNOW_PT_main(_SnowPanel, bpy.types.Panel):
             _explain(layout, f"{obj.name}: no snow")
         if obj is not None:
             _update_message(layout, obj)
+            _pending_button(layout, obj)
+
+
+#: the button that brings a mesh too large to follow its settings live up to date
+_PENDING = {"SURFACE": "snow.rebuild_surface", "CURVATURE": "snow.recompute"}
+
+
+def _pending_button(layout, obj) -> None:
+    """The Rebuild Surface or Recompute Curvature button where the active object waits for it
+    (a slider never starts the long operation itself)."""
+    idname = _PENDING.get(obj.snow_illumination.pending)
+    if idname is not None:
+        row = layout.row()
+        row.alert = True
+        row.operator(idname, icon="FILE_REFRESH")
 
 
 def _update_message(layout, obj) -> None:

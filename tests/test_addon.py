@@ -722,6 +722,8 @@ class RecordingLayout:
             if name in _SUBLAYOUTS:
                 line = object() if name == "row" else self.line
                 return RecordingLayout(self.log, self.disabled, self.inactive, line)
+            if name == "panel":  # (header, body) of an open panel
+                return RecordingLayout(self.log), RecordingLayout(self.log)
             if name == "prop":
                 data, prop = args
                 assert prop in data.bl_rna.properties, f"{type(data).__name__}.{prop}"

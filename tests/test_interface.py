@@ -534,3 +534,28 @@ def test_a_button_that_would_do_nothing_is_greyed_with_its_reason(addon):
     assert compositor.bloom_mode(addon) == "gaussian"
     settings.bloom_mode = "off"  # removes the bloom at once: the button has nothing left
     assert compositor.bloom_mode(addon) == "off" and not bpy.ops.snow.setup_bloom.poll()
+
+
+def test_a_large_mesh_waiting_for_its_button_shows_it_at_the_top(addon, monkeypatch):
+    monkeypatch.setattr(properties, "LIVE_VERTEX_LIMIT", 100)
+    obj = _surface(resolution=12)
+    assert ("operator", "snow.recompute", False) not in draw_sidebar()[ui.SNOW_PT_main]
+    obj.snow_illumination.surface.percentile = 90.0
+    assert ("operator", "snow.recompute", False) in draw_sidebar()[ui.SNOW_PT_main]
+    obj.snow_illumination.surface.resolution = 13
+    assert ("operator", "snow.rebuild_surface", False) in draw_sidebar()[ui.SNOW_PT_main]
+
+
+def test_an_older_files_panel_titles_show_in_title_case(addon):
+    """A node group saved before the titles were Title Case keeps "Micro relief" until it is
+    rebuilt; Material Properties shows today's title."""
+    material = _surface().active_material
+    tree = shader.group_node(material).node_tree
+    panel = next(i for i in tree.interface.items_tree if i.item_type == "PANEL" and
+                 i.name == "Micro Relief")  # fmt: skip
+    panel.name = "Micro relief"
+    log = []
+    stub = type("Stub", (), {"layout": RecordingLayout(log)})()
+    socket_panels.SNOW_PT_material.draw(stub, type("Context", (), {"material": material})())
+    titles = [e[1] for e in log if e[0] == "label"]
+    assert "Micro Relief" in titles and "Micro relief" not in titles
