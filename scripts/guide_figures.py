@@ -71,6 +71,18 @@ def _render(scene, path: Path, samples: int, size: tuple[int, int]) -> None:
     print(f"{path}")
 
 
+def step_make_it_snow(out: Path, samples: int, size) -> None:
+    """Make It Snow on Blender's factory startup file (its cube, light and camera), nothing
+    selected: snow on the cube, a sun and a sky added, the render settings set."""
+    import bpy
+
+    bpy.ops.wm.read_factory_settings()
+    for obj in bpy.context.scene.objects:
+        obj.select_set(False)
+    bpy.ops.snow.make_it_snow()
+    _render(bpy.context.scene, out / "00_make_it_snow.png", samples, size)
+
+
 def step_surface(out: Path, samples: int, size) -> None:
     """Add > Mesh > Snow Surface, a sun bound with Use Active Light as Sun."""
     import bpy
@@ -226,7 +238,7 @@ def main(argv: list[str]) -> int:
 
     snow_addon.register()
     try:
-        for step in (step_surface, step_apply, step_cover):
+        for step in (step_make_it_snow, step_surface, step_apply, step_cover):
             step(args.output, args.samples, size)
         print(step_bloom_and_farm(args.output, args.samples, size))
     finally:
