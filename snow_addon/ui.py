@@ -85,6 +85,7 @@ class SNOW_PT_main(_SnowPanel, bpy.types.Panel):
         row = actions.row(align=True)
         row.operator("snow.add_surface", text="Add Surface", icon="MESH_GRID")
         row.operator("snow.apply", text="Apply Snow", icon="MATERIAL")
+        actions.operator("snow.add_cover", icon="MOD_FLUIDSIM")
         if obj is None:
             _explain(layout, "No active object")
         elif obj.snow_illumination.is_snow:

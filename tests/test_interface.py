@@ -559,3 +559,26 @@ def test_an_older_files_panel_titles_show_in_title_case(addon):
     socket_panels.SNOW_PT_material.draw(stub, type("Context", (), {"material": material})())
     titles = [e[1] for e in log if e[0] == "label"]
     assert "Micro Relief" in titles and "Micro relief" not in titles
+
+
+def test_a_file_saved_by_an_older_version_draws_in_the_new_tab(addon):
+    """tests/data/old_property_names.blend (saved at d2be1aa): its settings migrate
+    (legacy.py), and the rebuilt tab reads its material: the look at the top, the switches as
+    the checkboxes of its float sockets."""
+    from test_ecosystem import OLD_FILE
+
+    bpy.ops.wm.open_mainfile(filepath=str(OLD_FILE))
+    obj = bpy.data.objects["Snow Surface"]
+    bpy.context.view_layer.objects.active = obj
+    material = obj.active_material
+    node = shader.group_node(material)
+    logs = draw_sidebar()
+    top = [e for e in logs[ui.SNOW_PT_main] if e[0] == "prop"]
+    look = ("glint_intensity", "prism_share", "base_color")
+    assert [e[1] for e in top[:3]] == [node.inputs[params.BY_KEY[k].socket] for k in look]
+    assert top[3][1].sun.name == "Old Sun"  # migrated
+    for key in params.TOGGLES:
+        stored = node.inputs[params.BY_KEY[key].socket].default_value
+        assert getattr(material.snow_illumination, properties.TOGGLE_PREFIX + key) == (
+            stored >= 0.5
+        )
