@@ -28,6 +28,13 @@ class _SubPanel(_SnowPanel):
     bl_parent_id = "SNOW_PT_main"
 
 
+class _AdvancedPanel(_SnowPanel):
+    """The sub-panels of Advanced: the illumination model's own terms, closed."""
+
+    bl_parent_id = "SNOW_PT_advanced"
+    bl_options = {"DEFAULT_CLOSED"}
+
+
 def _begin(layout) -> bpy.types.UILayout:
     """A column with Blender's property-split layout (label left, value right)."""
     layout.use_property_split = True
@@ -47,11 +54,6 @@ def _settings_owner(context, surface_only: bool):
     ):
         return obj.snow_illumination.surface, obj
     return context.scene.snow_illumination.surface, None
-
-
-class _AdvancedPanel(_SnowPanel):
-    bl_parent_id = "SNOW_PT_advanced"
-    bl_options = {"DEFAULT_CLOSED"}
 
 
 def look_keys(material) -> tuple[str, ...]:
@@ -278,6 +280,12 @@ UNPLACED = tuple(p.key for p in params.PARAMS if p.key not in _PLACED)
 
 #: Material settings that are not model parameters, drawn after a panel's parameters.
 PANEL_EXTRAS = {"Relief": ("true_displacement",)}
+#: parameters greyed while the on/off parameter they depend on is off (their tooltips say so)
+ACTIVE_WITH = {
+    "half_vector_rule": "thesis_glints",
+    "snow_albedo": "physical_mode",
+    "subsurface_radius": "physical_mode",
+}
 
 
 def _lod_note(layout, material) -> None:
@@ -321,7 +329,12 @@ def _shading_panel(title: str, keys: tuple, parent: type) -> type:
             _explain(col, "The active object has no Snow material")
             return
         for key in keys:
-            socket_panels.draw_param(col, material, key)
+            row = col.row()
+            if key in ACTIVE_WITH:
+                row.active = getattr(
+                    material.snow_illumination, properties.TOGGLE_PREFIX + ACTIVE_WITH[key]
+                )
+            socket_panels.draw_param(row, material, key)
         for key in PANEL_EXTRAS.get(title, ()):
             col.prop(material.snow_illumination, key)
         if title in PANEL_NOTES:

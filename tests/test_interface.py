@@ -582,3 +582,14 @@ def test_a_file_saved_by_an_older_version_draws_in_the_new_tab(addon):
         assert getattr(material.snow_illumination, properties.TOGGLE_PREFIX + key) == (
             stored >= 0.5
         )
+
+
+def test_settings_an_off_switch_makes_idle_are_greyed(addon):
+    material = _surface().active_material
+    for switch in set(ui.ACTIVE_WITH.values()):
+        for on in (False, True):
+            setattr(material.snow_illumination, properties.TOGGLE_PREFIX + switch, on)
+            drawn = [e for log in draw_sidebar().values() for e in log if e[0] == "prop"]
+            idle = {_socket_key(e) for e in drawn if e[4]} & set(ui.ACTIVE_WITH)
+            want = set() if on else {k for k, s in ui.ACTIVE_WITH.items() if s == switch}
+            assert idle == want, (switch, on)
