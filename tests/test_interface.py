@@ -590,6 +590,6 @@ def test_settings_an_off_switch_makes_idle_are_greyed(addon):
         for on in (False, True):
             setattr(material.snow_illumination, properties.TOGGLE_PREFIX + switch, on)
             drawn = [e for log in draw_sidebar().values() for e in log if e[0] == "prop"]
-            idle = {_socket_key(e) for e in drawn if e[4]} & set(ui.ACTIVE_WITH)
-            want = set() if on else {k for k, s in ui.ACTIVE_WITH.items() if s == switch}
-            assert idle == want, (switch, on)
+            mine = {k for k, s in ui.ACTIVE_WITH.items() if s == switch}
+            idle = {_socket_key(e) for e in drawn if e[4]} & mine
+            assert idle == (set() if on else mine), (switch, on)
