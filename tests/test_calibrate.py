@@ -59,7 +59,9 @@ def test_quick_calibration_writes_the_preset_the_report_and_figures(tmp_path):
 
 def test_the_calibrated_preset_loads():
     preset = presets.load_preset("calibrated")
-    assert preset["name"] == "Calibrated" and "calibrate.py" in preset["description"]
+    assert preset["name"] == "Calibrated" and "fitted" in preset["description"]
+    # the tooltip stays plain; the file's own comment says where it came from
+    assert "scripts/calibrate.py" in presets.builtin_presets()["calibrated"].read_text()
     shading = preset["shading"]
     assert set(shading) == set(params.BY_KEY)
     assert shading["physical_mode"] == 0.0 and shading["rough_diffuse"] == 0.0
