@@ -200,7 +200,7 @@ class _Stepped:
         if event.type == "ESC" and event.value == "PRESS":
             self._steps.close()  # runs its clean-up (back to Edit Mode); nothing was written
             self._end(context)
-            self.report({"WARNING"}, f"{self.bl_label} cancelled: nothing changed")
+            self.report({"WARNING"}, f"{self.bl_label} canceled: nothing changed")
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"RUNNING_MODAL"}  # the scene must not change under the computation

@@ -593,3 +593,71 @@ def test_settings_an_off_switch_makes_idle_are_greyed(addon):
             mine = {k for k, s in ui.ACTIVE_WITH.items() if s == switch}
             idle = {_socket_key(e) for e in drawn if e[4]} & mine
             assert idle == (set() if on else mine), (switch, on)
+
+
+class _Recorded:
+    """A window manager and workspace that record what a modal operator asks of them."""
+
+    def __init__(self):
+        self.status, self.progress = [], []
+
+    def status_text_set(self, text):
+        self.status.append(text)
+
+    def event_timer_add(self, step, window=None):
+        return "timer"
+
+    def event_timer_remove(self, timer):
+        pass
+
+    def modal_handler_add(self, op):
+        pass
+
+    def progress_begin(self, low, high):
+        self.progress.append("begin")
+
+    def progress_update(self, value):
+        self.progress.append(value)
+
+    def progress_end(self):
+        self.progress.append("end")
+
+
+@pytest.mark.parametrize("escape", [False, True])
+def test_a_long_operation_says_esc_to_cancel_while_it_runs(monkeypatch, escape):
+    """_Stepped in the UI (a window, not background): the status bar says "Esc to cancel"
+    from the start to the end, and Escape stops it with a report."""
+    import types
+
+    monkeypatch.setattr(operators, "bpy", types.SimpleNamespace(app=types.SimpleNamespace(
+        background=False)))  # fmt: skip
+    recorded = _Recorded()
+    context = types.SimpleNamespace(window="window", window_manager=recorded, workspace=recorded)
+
+    class Job(operators._Stepped):
+        bl_label = "Rebuild Surface"
+        reports = []
+
+        def steps(self):
+            yield 0.5
+            yield 0.9
+            return {"FINISHED"}
+
+        def report(self, kind, text):
+            self.reports.append(text)
+
+    job = Job()
+    assert job.invoke(context, None) == {"RUNNING_MODAL"}
+    assert recorded.status == ["Rebuild Surface: Esc to cancel"]
+    timer = types.SimpleNamespace(type="TIMER", value="NOTHING")
+    result = job.modal(context, timer)
+    if escape:
+        result = job.modal(context, types.SimpleNamespace(type="ESC", value="PRESS"))
+        assert result == {"CANCELLED"} and job.reports == [
+            "Rebuild Surface canceled: nothing changed"
+        ]
+    else:
+        while result == {"RUNNING_MODAL"}:
+            result = job.modal(context, timer)
+        assert result == {"FINISHED"}
+    assert recorded.status[-1] is None and recorded.progress[-1] == "end"  # cleared at the end
