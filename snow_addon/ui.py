@@ -466,10 +466,16 @@ def preset_title(path) -> str:
 
 
 def _axis_presets(axis: str) -> list:
-    """(path, is a user preset) of the built-in, then user, presets of ``axis``."""
+    """(path, is a user preset) of the built-in, then user, presets of ``axis``; a file that
+    does not load is listed with the whole looks (applying it says what is wrong)."""
     found = [(path, False) for path in presets.builtin_presets().values()]
     found += [(path, True) for path in presets.user_presets().values()]
-    return [(p, user) for p, user in found if (presets.cached_preset(p) or {}).get("axis") == axis]
+    return [(p, user) for p, user in found if _axis(p) == axis]
+
+
+def _axis(path) -> str:
+    preset = presets.cached_preset(path)
+    return preset["axis"] if preset is not None else ""
 
 
 #: the preset menus' titles without a Snow material, and where no preset fits the material
@@ -485,7 +491,8 @@ def current_preset(material, axis: str) -> str:
     axes = ("", "look") if axis == "look" else ("snow",)
     for each in axes:
         for path, _user in _axis_presets(each):
-            if presets.matches(presets.cached_preset(path), shading):
+            preset = presets.cached_preset(path)
+            if preset is not None and presets.matches(preset, shading):
                 return preset_title(path)
     return _MENU_TITLES[axis][1]
 

@@ -661,3 +661,14 @@ def test_a_long_operation_says_esc_to_cancel_while_it_runs(monkeypatch, escape):
             result = job.modal(context, timer)
         assert result == {"FINISHED"}
     assert recorded.status[-1] is None and recorded.progress[-1] == "end"  # cleared at the end
+
+
+def test_a_broken_user_preset_is_listed_and_says_what_is_wrong(addon, user_dir):  # noqa: F811
+    _surface()
+    (user_dir / "broken.toml").write_text("schema = 1\naxis = 3\n", encoding="utf-8")
+    log = []
+    ui.SNOW_MT_look_presets.draw(type("Stub", (), {"layout": RecordingLayout(log)})(), None)
+    assert ("operator", "snow.preset_remove", False) in log  # it can be removed
+    assert ui.current_preset(bpy.context.active_object.active_material, "look") == "Default"
+    with pytest.raises(RuntimeError, match="axis"):
+        bpy.ops.snow.preset_apply(filepath=str(user_dir / "broken.toml"))
