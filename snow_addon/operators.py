@@ -877,6 +877,23 @@ class SNOW_OT_make_it_snow(bpy.types.Operator):
 
     def execute(self, context):
         scene = context.scene
+        try:  # Apply Snow and Add Snow Surface change nothing when they fail
+            done = self._snow(context)
+        except RuntimeError as exc:  # an error report of the operator it ran
+            why = str(exc).strip() or "see the reports above"
+            self.report({"ERROR"}, f"Make It Snow changed nothing: {why}")
+            return {"CANCELLED"}
+        done.append(self._bind_sun(scene))
+        if snow_scene.world_is_plain(scene.world):
+            done.append(f"sky '{snow_scene.ensure_sky(scene).name}' added")
+        done += snow_scene.render_hints(scene)
+        self.report({"INFO"}, "Make It Snow: " + "; ".join(done))
+        return {"FINISHED"}
+
+    def _snow(self, context) -> list[str]:
+        """Snow on the targets, or a new surface (and a camera); what was done. RuntimeError:
+        the operator it ran failed, and changed nothing."""
+        scene = context.scene
         targets = self._targets(context)
         if targets:
             active = context.active_object if context.active_object in targets else targets[0]
@@ -891,19 +908,13 @@ class SNOW_OT_make_it_snow(bpy.types.Operator):
                 "EXEC_DEFAULT", **{k: getattr(settings, k) for k in properties.SURFACE_KEYS}
             )
             done = [f"snow surface '{context.active_object.name}' added"]
-            if "FINISHED" in result and scene.camera is None:
-                done.append(f"camera '{snow_scene.ensure_camera(scene).name}' added")
         else:
-            result, done = {"FINISHED"}, ["the snow was already there"]
+            return ["the snow was already there"]
         if "FINISHED" not in result:
-            self.report({"ERROR"}, "Make It Snow changed nothing: see the report above")
-            return {"CANCELLED"}
-        done.append(self._bind_sun(scene))
-        if snow_scene.world_is_plain(scene.world):
-            done.append(f"sky '{snow_scene.ensure_sky(scene).name}' added")
-        done += snow_scene.render_hints(scene)
-        self.report({"INFO"}, "Make It Snow: " + "; ".join(done))
-        return {"FINISHED"}
+            raise RuntimeError("")  # the operator's own reports say why
+        if not targets and scene.camera is None:
+            done.append(f"camera '{snow_scene.ensure_camera(scene).name}' added")
+        return done
 
     @staticmethod
     def _bind_sun(scene) -> str:

@@ -431,6 +431,24 @@ def test_make_it_snow_from_factory_settings(factory, capfd):
     assert snow_scene.world_is_plain(scene.world)
 
 
+def test_a_failed_make_it_snow_changes_nothing_and_says_why(addon, monkeypatch):
+    from snow_addon.blender import mesh
+
+    def broken(*_args, **_kw):
+        raise ValueError("the mesh is broken")
+        yield
+
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.active_object
+    monkeypatch.setattr(mesh, "snow_value_steps", broken)
+    before = (len(bpy.data.objects), len(bpy.data.worlds), addon.world)
+    with pytest.raises(RuntimeError, match="Make It Snow changed nothing: .*the mesh is broken"):
+        bpy.ops.snow.make_it_snow()
+    assert not cube.snow_illumination.is_snow and not cube.material_slots
+    assert (len(bpy.data.objects), len(bpy.data.worlds), addon.world) == before  # no sun, sky
+    assert addon.snow_illumination.sun is None
+
+
 def test_make_it_snow_binds_the_scenes_sun_and_snows_the_selection(addon):
     scene = addon
     bpy.ops.object.light_add(type="SUN")
