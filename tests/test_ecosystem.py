@@ -271,9 +271,10 @@ def test_a_windows_device_name_is_saved_renamed_with_a_message(addon, user_dir):
     assert sorted(presets.user_presets()) == ["con_preset"]
 
 
-def test_add_snow_cover_has_redo_panel_presets(addon):
+def test_add_snow_cover_has_no_preset_system_of_its_own(addon):
+    """One preset system (issue 33): the cover's top follows the Snow presets' surface type."""
     cls = bpy.types.Operator.bl_rna_get_subclass_py("SNOW_OT_add_cover")
-    assert {"REGISTER", "UNDO", "PRESET"} <= cls.bl_options
+    assert {"REGISTER", "UNDO"} <= cls.bl_options and "PRESET" not in cls.bl_options
 
 
 def test_registered_menus_hold_registered_operators(addon):
@@ -304,12 +305,16 @@ class _PanelLayout(_Recorder):
         self.props.append((data, prop))
 
 
-def test_material_properties_panel_draws_every_socket_once(blank):
+def test_material_properties_panel_draws_every_socket_once(addon):
     material = shader.ensure_material()
     layout = _PanelLayout()
     stub = types.SimpleNamespace(layout=layout)
     socket_panels.SNOW_PT_material.draw(stub, types.SimpleNamespace(material=material))
     drawn = [data for data, prop in layout.props if prop == "default_value"]
-    assert sorted(s.name for s in drawn) == sorted(p.socket for p in params.PARAMS)
+    toggles = [prop for data, prop in layout.props if data == material.snow_illumination]
+    # the on/off parameters as checkboxes over their sockets, the others as the sockets
+    assert sorted(toggles) == sorted("use_" + key for key in params.TOGGLES)
+    want = [p.socket for p in params.PARAMS if p.key not in params.TOGGLES]
+    assert sorted(s.name for s in drawn) == sorted(want)
     assert all(s.node == shader.group_node(material) for s in drawn)
     assert len(layout.panels) == len(socket_panels.panels(material))

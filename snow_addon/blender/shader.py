@@ -1013,14 +1013,11 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
     b.feed(fresnel.inputs["Normal"], facet)
     lamp_share = _lamp_share(b, p, frame, (normal, cos_nv), lamp_facet)
     b.section()
-    weight = b.math(
-        "MINIMUM",
-        b.math(
-            "MULTIPLY",
-            b.math("MULTIPLY", fresnel.outputs["Fac"], gain),
-            b.lerp(lamp_share, share, sun_hit),
-        ),
-        1.0,
+    weight = b.math(  # clamped to [0, 1] by the node itself (no extra node)
+        "MULTIPLY",
+        b.math("MULTIPLY", fresnel.outputs["Fac"], gain),
+        b.lerp(lamp_share, share, sun_hit),
+        clamp=True,
     )
     return Sparkles(weight=weight, normal=facet, mask=b.math("MINIMUM", share, 1.0), level=level)
 
@@ -1043,12 +1040,12 @@ def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
     alpha2 = b.math("MULTIPLY", alpha, alpha)
     alpha_f = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
     cos_nl = b.vmath("DOT_PRODUCT", normal, frame.light)
-    lobe = b.math(  # pi alpha_f^2 x share x alpha^2 / pi: constants, folded
+    lobe = b.math(  # 2 pi alpha_f^2 x share x alpha^2 / pi: constants, folded
         "MULTIPLY",
-        b.math("MULTIPLY", b.square(alpha_f), p["Crystal Share"]),
+        b.math("MULTIPLY", b.square(alpha_f), b.math("MULTIPLY", p["Crystal Share"], 2.0)),
         b.math("MULTIPLY", alpha2, b.math("GREATER_THAN", cos_nl, 0.0)),
     )
-    ggx = b.math(  # pi alpha_f^2 share D(H.N), D = alpha^2 / (pi (1 + (alpha^2 - 1) c^2)^2)
+    ggx = b.math(  # 2 pi alpha_f^2 share D(H.N), D = alpha^2 / (pi (1 + (alpha^2 - 1) c^2)^2)
         "DIVIDE",
         lobe,
         b.square(
@@ -1071,8 +1068,8 @@ def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
         )
         for cos in (cos_nv, b.math("MAXIMUM", cos_nl, 1e-3))
     ]
-    g2 = b.math("DIVIDE", 2.0, b.math("ADD", *sums))
-    mean = b.math("DIVIDE", b.math("MULTIPLY", ggx, g2), per_facet)  # lambda = N p
+    # lambda = N p = 2 (pi alpha_f^2 share D) / ((s(v) + s(l)) / N)
+    mean = b.math("DIVIDE", ggx, b.math("MULTIPLY", b.math("ADD", *sums), per_facet))
     b.section()
     # floor(lambda + u1 + sqrt(12 max(lambda - 1, 0)) (u2 - 1/2)): core.sparkle.count
     spread = b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", mean, 12.0, -12.0), 0.0))
