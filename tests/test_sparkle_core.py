@@ -16,33 +16,32 @@ def test_facet_edge_of_a_grain():
     assert float(sparkle.facet_edge(0.2e-3)) == pytest.approx(0.35449e-3, rel=1e-4)
 
 
-#: Two uniforms: a midpoint grid of [0, 1) (laws read off exactly) and the same grid in a
-#: fixed random order (independent of the first)
-U1 = (np.arange(1_000_000) + 0.5) / 1_000_000
-U2 = np.random.default_rng(0).permutation(U1)
+#: A uniform on a midpoint grid of [0, 1): the count's law is read off exactly
+U = (np.arange(1_000_000) + 0.5) / 1_000_000
 
 
 @pytest.mark.parametrize("mean", [0.003, 0.2, 0.6, 0.95])
 def test_rare_counts_are_the_bernoulli_law_of_rare_facets(mean):
-    """Below a mean of 1, K = floor(m + u1): 1 with probability m, else 0 (by hand:
+    """Below a mean of 1, K = floor(m + u): 1 with probability m, else 0 (by hand:
     P(floor(m + U) = 1) = P(U >= 1 - m) = m). The Poisson law it stands for has the same mean,
-    P(K >= 1) = 1 - e^-m (scipy), within m / 2 of it."""
-    k = sparkle.count(mean, U1, U2)
+    P(K >= 1) = 1 - e^-m (scipy), within m^2 / 2 of it."""
+    k = sparkle.count(mean, U)
     assert set(np.unique(k)) <= {0.0, 1.0}
-    assert (k == 1).mean() == pytest.approx(mean, abs=1e-3)
-    assert abs((k >= 1).mean() - stats.poisson.sf(0, mean)) <= mean * mean / 2 + 1e-3
+    assert (k == 1).mean() == pytest.approx(mean, abs=1e-5)
+    assert abs((k >= 1).mean() - stats.poisson.sf(0, mean)) <= mean * mean / 2 + 1e-5
 
 
-@pytest.mark.parametrize("mean", [1.0, 1.7, 4.0, 30.0, 300.0])
-def test_many_facets_count_with_the_poisson_mean_and_nearly_its_spread(mean):
-    """Above 1: mean m exactly (E floor(x + U) = x for any x; the spread has mean 0); variance
-    m - 1 (the uniform spread of width sqrt(12 (m - 1))) plus the rounding's, which lies in
-    [0, 1/4]: within 1 of the Poisson's m (scipy); never a negative count."""
-    k = sparkle.count(mean, U1, U2)
-    assert k.mean() == pytest.approx(mean, rel=2e-3)
-    assert mean - 1.0 - 0.01 * mean <= k.var() <= mean - 0.75 + 0.01 * mean
-    assert abs(k.var() - stats.poisson.var(mean)) <= 1.0 + 0.01 * mean
-    assert k.min() >= 0.0
+@pytest.mark.parametrize("mean", [1.0, 1.7, 4.25, 30.5, 300.0])
+def test_many_facets_count_with_the_poisson_mean(mean):
+    """Above 1: the mean is m exactly (E floor(x + U) = x) and K is floor(m) or floor(m) + 1
+    with probabilities 1 - f and f, f = frac(m): variance f (1 - f) <= 1/4 (by hand), below the
+    Poisson's m (scipy): the far field's spread is the documented shortfall."""
+    k = sparkle.count(mean, U)
+    f = mean - math.floor(mean)
+    assert k.mean() == pytest.approx(mean, rel=1e-6)
+    assert set(np.unique(k)) <= {math.floor(mean), math.floor(mean) + 1.0}
+    assert k.var() == pytest.approx(f * (1.0 - f), abs=1e-5)
+    assert k.var() <= stats.poisson.var(mean)
 
 
 def test_lamp_facets_tilt_by_about_alpha():
@@ -57,16 +56,25 @@ def test_lamp_facets_tilt_by_about_alpha():
     assert m[:, 2].min() > 0
 
 
-def test_cells_are_about_a_pixel():
-    """Level floor(l) or floor(l) + 1 of l = log2(w / d_f) - 1/2: cell edges d_f 2^s between
-    w / sqrt 8 and w sqrt 2, and never below the facet."""
+def test_cells_are_half_a_pixel_to_a_pixel():
+    """Level floor(log2(w / d_f)): cell edges d_f 2^s between w / 2 and w, never below the
+    facet (level 0 for pixels smaller than a facet)."""
     edge = 0.3e-3
-    width = np.geomspace(2 * edge, 200 * edge, 500)
-    for coin in (0.0, 0.999):
-        cell = edge * np.exp2(sparkle.chosen_level(width, edge, coin))
-        assert np.all(cell >= width / math.sqrt(8.0) - 1e-12)
-        assert np.all(cell <= width * math.sqrt(2.0) + 1e-12)
+    width = np.geomspace(edge, 2**sparkle.LEVEL_MAX * edge, 500)
+    cell = edge * np.exp2(sparkle.level(width, edge))
+    assert np.all(cell > width / 2.0 - 1e-12)
+    assert np.all(cell <= width + 1e-12)
     assert float(sparkle.level(0.1 * edge, edge)) == 0.0
+    assert float(sparkle.level(1e4 * edge, edge)) == sparkle.LEVEL_MAX
+
+
+def test_one_sun_facet_stays_above_the_renderers_closure_cutoff():
+    """At the top level a cell holds 4^5 = 1024 facets: one facet face-on covers 1/1024 of it;
+    times ice's F0 = ((1.31 - 1) / 2.31)^2 = 0.0180 and an albedo of 0.6 that is 1.06e-5,
+    above the 1e-5 under which Cycles drops a closure."""
+    share = float(sparkle.coverage(1, sparkle.LEVEL_MAX, 1.0, 1.0, 1.0))
+    assert share == pytest.approx(1 / 1024)
+    assert share * float(physical.fresnel_f0(1.31)) * 0.6 > 1e-5
 
 
 @pytest.mark.parametrize("level", [0, 3, 9])  # counts of mean ~1e-4, 0.01 and 24
@@ -84,7 +92,7 @@ def test_mean_sparkle_light_is_the_smooth_ggx_lobe(level, view, light):
     alpha, alpha_f = roughness**2, float(sparkle.sun_sparkle_alpha(glint_angle))
     p = sparkle.mirror_probability(half[2], view[2], light[2], alpha, alpha_f)
     mean = sparkle.facets_per_cell(level, cuts) * p
-    count = sparkle.count(mean, U1, U2)
+    count = sparkle.count(mean, U)
     share = sparkle.coverage(count, level, cuts, view @ half, view[2])
     light_out = (share * sparkle.facet_radiance(view @ half, alpha_f)).mean()
     smooth = float(physical.specular_radiance(normal, view, light, roughness))

@@ -35,7 +35,10 @@ GLINT_ONLY = {  # physical mode, no snow body, no prisms: the image is the facet
     "prism_share": 0.0,
     "relief_strength": 0.0,
 }
-ENERGY_FACETS = {"glint_angle": math.radians(2.0), "grain_radius": 1e-4}  # many, for statistics
+#: Many facets for the statistics (facets flat to 2 degrees), grains of 0.4 mm: at 16 mm pixels
+#: level 4 (under core.sparkle.LEVEL_MAX, cells of a pixel) and a mean under one sun facet per
+#: cell (the count's Bernoulli range, core.sparkle.count)
+ENERGY_FACETS = {"glint_angle": math.radians(2.0), "grain_radius": 4e-4}
 EMPIRICAL_GLINTS = {"base_color": (0.0, 0.0, 0.0), "relief_strength": 0.0, "prism_share": 0.0}
 SUN = (35.0, 0.0)  # elevation, azimuth (deg) of the Thesis crystals' density scene
 THRESHOLD = 0.5  # a crystal sparkles where its glint mask is above half its peak (debug mask)
@@ -270,7 +273,7 @@ def energy(quick: bool) -> dict:
                 "seconds": round(seconds, 2),
             }
         )
-    return {"glint_angle_deg": 2.0, "grain_radius_mm": 0.1, "cases": out}
+    return {"glint_angle_deg": 2.0, "grain_radius_mm": 0.4, "cases": out}
 
 
 # -- 5. furnace ------------------------------------------------------------------------------

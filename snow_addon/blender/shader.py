@@ -68,10 +68,9 @@ __all__ = ["GLINT_AOV", "GROUP_NAME", "MATERIAL_NAME", "MATERIAL_TAG", "NODE_NAM
 SHADER_REV = 14
 LIT_GLINTS_REV = 6  # the first revision whose "Glint Intensity" is a gain (lit glints)
 LEVEL_OFFSET = 1.0e6  # a crystal's cell of level s hashes as cell + (0, 0, s * LEVEL_OFFSET)
-#: W of the 4D white noises of the sparkle cells (core.sparkle): the cell's randoms and the
-#: coin that merges or splits a coarse cell; apart from each other, COIN_W and EXTRA_W
+#: W of the 4D white noise of a sparkle cell of level 0 (core.sparkle; level s: W + s), apart
+#: from COIN_W and EXTRA_W
 SPARKLE_W = 4.21
-SPARKLE_COIN_W = 9.73
 #: A lamp facet within this many lobe half widths ("Glint Angle") of the bound sun's H gives
 #: no glint: the sun's own sparkles are counted (Beckmann at 3 widths: e^-6 of its peak)
 SUN_FACETS_COUNTED = 3.0
@@ -458,7 +457,8 @@ class Frame(NamedTuple):
     """The shading point (world space unless said): N, V (to the eye), L (to the sun), H,
     V.L, normalised curvature k, camera ray?, object-space position and normal, the object's
     axes in the world and their lengths, world metres per object unit (_world_axes), the
-    position in those metres, and a pixel's width on the surface (m)."""
+    position in those metres, a pixel's width on the surface (m) and the |N.V| it is
+    stretched by."""
 
     normal: bpy.types.NodeSocket
     view: bpy.types.NodeSocket
@@ -473,6 +473,7 @@ class Frame(NamedTuple):
     lengths: bpy.types.NodeSocket
     metres: bpy.types.NodeSocket
     pixel: bpy.types.NodeSocket
+    cos_view: bpy.types.NodeSocket  # max(|N.V|, core.lod.COS_VIEW_MIN), geometric N
 
 
 class Albedo(NamedTuple):
@@ -581,6 +582,7 @@ def _frame(b: NodeBuilder, p) -> Frame:
     light = b.vmath("NORMALIZE", p[SOCKET_SUN_DIRECTION])
     coords = b.node("ShaderNodeTexCoord")
     axes, lengths = _world_axes(b)
+    pixel, cos_view = _pixel_width(b, p, geo.outputs["Normal"], v)
     return Frame(
         normal=geo.outputs["Normal"],
         view=v,
@@ -594,24 +596,27 @@ def _frame(b: NodeBuilder, p) -> Frame:
         axes=axes,
         lengths=lengths,
         metres=b.vmath("MULTIPLY", coords.outputs["Object"], lengths),
-        pixel=_pixel_width(b, p, geo.outputs["Normal"], v),
+        pixel=pixel,
+        cos_view=cos_view,
     )
 
 
 def _pixel_width(b: NodeBuilder, p, normal, v):
-    """A pixel's width on the surface (m): the footprint per metre of view distance and the
-    orthographic one ("Pixel Footprint" x, y), stretched by 1 / sqrt(|N.V|) (core.lod)."""
+    """(A pixel's width on the surface (m): the footprint per metre of view distance and the
+    orthographic one ("Pixel Footprint" x, y), stretched by 1 / sqrt(|N.V|) (core.lod); that
+    |N.V|, at least core.lod.COS_VIEW_MIN)."""
     distance = b.node("ShaderNodeCameraData").outputs["View Distance"]
     per_metre = b.node("ShaderNodeSeparateXYZ")
     b.feed(per_metre.inputs[0], p[SOCKET_PIXEL_FOOTPRINT])
     cos_view = b.math(
         "MAXIMUM", b.math("ABSOLUTE", b.vmath("DOT_PRODUCT", normal, v)), lod.COS_VIEW_MIN
     )
-    return b.math(
+    width = b.math(
         "DIVIDE",
         b.math("MULTIPLY_ADD", per_metre.outputs["X"], distance, per_metre.outputs["Y"]),
         b.math("SQRT", cos_view),
     )
+    return width, cos_view
 
 
 def _in_scattering(b: NodeBuilder, p, k):
@@ -958,38 +963,31 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
     b.section()
     edge = b.math("MULTIPLY", p["Grain Radius"], math.sqrt(sparkle.FACET_AREA_PER_R2))
     lattice = b.vmath("SCALE", frame.metres, scale=b.math("DIVIDE", 1.0, edge))
-    continuous = b.math(  # log2(w / d_f) - LEVEL_BIAS = log2(w 2^-bias / d_f), at least 0
-        "MAXIMUM",
+    level = b.math(  # floor(log2(w / d_f)) in [0, LEVEL_MAX]: core.sparkle.level
+        "FLOOR",
         b.math(
-            "LOGARITHM",
-            b.math("MULTIPLY", frame.pixel, b.math("DIVIDE", 2.0**-sparkle.LEVEL_BIAS, edge)),
-            2.0,
+            "MINIMUM",
+            b.math(
+                "MAXIMUM",
+                b.math(
+                    "LOGARITHM", b.math("MULTIPLY", frame.pixel, b.math("DIVIDE", 1.0, edge)), 2.0
+                ),
+                0.0,
+            ),
+            sparkle.LEVEL_MAX,
         ),
-        0.0,
-    )
-    base = b.math("FLOOR", continuous)
-    coarse = b.vmath(
-        "FLOOR", b.vmath("SCALE", lattice, scale=b.math("POWER", 0.5, b.math("ADD", base, 1.0)))
-    )
-    coin = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")
-    b.feed(coin.inputs["Vector"], coarse)
-    coin.inputs["W"].default_value = SPARKLE_COIN_W
-    level = b.math(
-        "ADD",
-        base,
-        b.math("LESS_THAN", coin.outputs["Value"], b.math("SUBTRACT", continuous, base)),
     )
     cell = b.vmath("FLOOR", b.vmath("SCALE", lattice, scale=b.math("POWER", 0.5, level)))
     noise = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")  # level s hashes at W + s
     b.feed(noise.inputs["Vector"], cell)
     b.feed(noise.inputs["W"], b.math("ADD", level, SPARKLE_W))
-    rnd = b.node("ShaderNodeSeparateColor")
-    b.feed(rnd.inputs["Color"], noise.outputs["Color"])
-    u1, u2, _u3 = rnd.outputs
+    u1 = b.node("ShaderNodeSeparateColor")
+    b.feed(u1.inputs["Color"], noise.outputs["Color"])
+    u1 = u1.outputs[0]
     # 1 / N = |n|_1 4^-s: the cell's share of one facet (core.sparkle.facets_per_cell)
     per_facet = b.math("MULTIPLY", _lattice_cuts(b, frame), b.math("POWER", 0.25, level))
-    cos_nv = b.math("MAXIMUM", b.vmath("DOT_PRODUCT", normal, frame.view), 1e-3)
-    count = _sun_count(b, p, frame, (normal, cos_nv), (u1, u2, per_facet))
+    cos_nv = frame.cos_view
+    count = _sun_count(b, p, frame, (normal, cos_nv), (u1, per_facet))
     sun_hit = b.math("GREATER_THAN", count, 0.5)
     gain = b.math("MULTIPLY", p["Glint Intensity"], b.math("SUBTRACT", 1.0, p["Thesis Glints"]))
     b.section()
@@ -1032,9 +1030,9 @@ def _lattice_cuts(b: NodeBuilder, frame: Frame):
 def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
     """K, the cell's count of facets that mirror the bound sun (core.sparkle.count) of mean
     lambda = N pi alpha_f^2 D(H.N) G2 x "Crystal Share", 0 where the sun is below; ``normal``
-    is (N, N.V), ``cell`` (u1, u2, 1 / N)."""
+    is (N, N.V), ``cell`` (u1, 1 / N)."""
     normal, cos_nv = normal
-    u1, u2, per_facet = cell
+    u1, per_facet = cell
     b.section()
     alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
     alpha2 = b.math("MULTIPLY", alpha, alpha)
@@ -1070,13 +1068,7 @@ def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
     ]
     # lambda = N p = 2 (pi alpha_f^2 share D) / ((s(v) + s(l)) / N)
     mean = b.math("DIVIDE", ggx, b.math("MULTIPLY", b.math("ADD", *sums), per_facet))
-    b.section()
-    # floor(lambda + u1 + sqrt(12 max(lambda - 1, 0)) (u2 - 1/2)): core.sparkle.count
-    spread = b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", mean, 12.0, -12.0), 0.0))
-    return b.math(
-        "FLOOR",
-        b.math("MULTIPLY_ADD", spread, b.math("SUBTRACT", u2, 0.5), b.math("ADD", mean, u1)),
-    )
+    return b.math("FLOOR", b.math("ADD", mean, u1))  # floor(lambda + u1): core.sparkle.count
 
 
 def _lamp_share(b: NodeBuilder, p, frame: Frame, normal, facet):

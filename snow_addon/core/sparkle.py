@@ -20,14 +20,13 @@ The model (all lengths in metres, angles in radians, unit vectors):
   d_f = sqrt(a_f): level s holds 4^s facet areas of a plane face-on, and on average
   4^s / |n|_1 on a plane of unit normal n (the lattice's cells that a plane cuts per area, as
   for the crystals of core.lod). The level follows the pixel's width w on the surface,
-  l = log2(w / d_f) - 1/2 (cells of 0.35 to 1.4 pixels), each coarse cell taking floor(l) or
-  floor(l) + 1 by its own random number against the fraction of l (core.lod.chosen_level):
-  a sparkle never spans more than a cell of about a pixel, and never blends two levels.
+  s = floor(log2(w / d_f)) >= 0: cells of half a pixel to a pixel, so a sparkle never spans
+  more than a pixel beyond the facet's own size, and a level never blends with the next (it
+  changes where w / d_f crosses a power of 2; the statistics on either side are the same).
 - **Counts.** A facet mirrors the sun into the eye when its normal lies in its own lobe of the
   half vector H: probability p = pi alpha_f^2 D(H.N) G2(V, L). The count in a cell of N facets
-  has the mean lambda = N p of the binomial of tiny p (its Poisson limit) and nearly its spread
-  (``count``), drawn from the cell's random numbers: the same cells sparkle for every sampling
-  seed and every frame.
+  has the mean lambda = N p of the binomial of tiny p (``count``), drawn from the cell's random
+  number: the same cells sparkle for every sampling seed and every frame.
 - **Light.** The K facets of a cell cover the share c = K a_f (V.H) / (A_cell N.V) of the
   cell's projected area; each reflects F(V.H) through its lobe about H, a closure that the
   renderer lights (its shadows, the light's colour and strength): L = c F E / (4 pi alpha_f^2
@@ -40,12 +39,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import lod, physical
+from . import physical
 
 #: Facet area per squared grain radius: one face the size of the grain's cross-section
 FACET_AREA_PER_R2 = np.pi
-#: l = log2(w / d_f) - LEVEL_BIAS: cells of 2^-1/2 to 2^1/2 pixel widths (floor and floor + 1)
-LEVEL_BIAS = 0.5
+#: Highest level: a cell holds at most 4^5 = 1024 facets, so one sun facet's weight, F0 / 1024
+#: x an albedo of 0.6 at the least (ice's F0 = 0.018), stays above the 1e-5 under which Cycles
+#: drops a closure (CLOSURE_WEIGHT_CUTOFF); beyond it cells are smaller than a pixel
+LEVEL_MAX = 5.0
 
 
 def facet_edge(grain_radius) -> np.ndarray:
@@ -54,10 +55,11 @@ def facet_edge(grain_radius) -> np.ndarray:
 
 
 def level(width, edge) -> np.ndarray:
-    """Continuous level log2(w / d_f) - LEVEL_BIAS >= 0 for a pixel ``width`` (m) on the
-    surface and facets of ``edge`` d_f (m)."""
+    """The cells' level floor(log2(w / d_f)) in [0, LEVEL_MAX] for a pixel ``width`` (m) on
+    the surface and facets of ``edge`` d_f (m): cells d_f 2^s of half a pixel to a pixel,
+    smaller than a pixel beyond the top level."""
     ratio = np.asarray(width, dtype=np.float64) / np.asarray(edge, dtype=np.float64)
-    return np.maximum(np.log2(np.maximum(ratio, 1e-30)) - LEVEL_BIAS, 0.0)
+    return np.floor(np.clip(np.log2(np.maximum(ratio, 1e-30)), 0.0, LEVEL_MAX))
 
 
 def facets_per_cell(level, cuts) -> np.ndarray:
@@ -73,15 +75,13 @@ def mirror_probability(cos_hn, cos_nv, cos_nl, alpha, alpha_f) -> np.ndarray:
     return np.pi * alpha_f * alpha_f * d * physical.smith_g2(cos_nv, cos_nl, alpha)
 
 
-def count(mean, u1, u2) -> np.ndarray:
-    """The cell's count K of sun facets from two uniforms: floor(m + s (u2 - 1/2) + u1), s =
-    sqrt(12 max(m - 1, 0)). Its mean is m exactly for every m (E floor(x + U) = x); below a
-    mean of 1 it is the Bernoulli law of the Poisson's rare facets (P(K = 1) = m, against
-    1 - e^-m: 5 % apart at m = 0.1); above 1 its variance is m - 1 plus the rounding's (0 to
-    1/4), within 1 of the Poisson's m, and it is never negative (m > sqrt(3 (m - 1)))."""
-    m = np.asarray(mean, dtype=np.float64)
-    spread = np.sqrt(12.0 * np.maximum(m - 1.0, 0.0)) * (np.asarray(u2) - 0.5)
-    return np.floor(m + spread + np.asarray(u1))
+def count(mean, u) -> np.ndarray:
+    """The cell's count K of sun facets from its uniform ``u``: floor(m + u). Its mean is m
+    exactly for every m (E floor(x + U) = x); below a mean of 1 it is the Bernoulli law of
+    rare facets (P(K = 1) = m, the Poisson's 1 - e^-m within m^2 / 2); above 1 it holds only
+    floor(m) or floor(m) + 1, narrower than the Poisson's spread of sqrt(m), so the farthest
+    snow, whose cells hold many sun facets, glitters a little more evenly than real snow."""
+    return np.floor(np.asarray(mean, dtype=np.float64) + np.asarray(u))
 
 
 def lamp_facet(normal, randoms, alpha) -> np.ndarray:
@@ -116,8 +116,3 @@ def sun_sparkle_alpha(glint_angle) -> np.ndarray:
     """Beckmann alpha of a facet's own lobe: its flatness ``glint_angle`` (rad, half width at
     half maximum; core.physical.facet_alpha)."""
     return physical.facet_alpha(glint_angle)
-
-
-def chosen_level(width, edge, coarse_random) -> np.ndarray:
-    """The integer level a cell takes (core.lod.chosen_level of ``level``)."""
-    return lod.chosen_level(level(width, edge), coarse_random)
