@@ -347,15 +347,22 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                     shader.ensure_group_steps(), _APPLY_COMPUTED, _APPLY_MATERIAL
                 )
                 snow_material()
-                edge = math.degrees(self.angle), math.degrees(self.coverage_softness)
+                edge = (
+                    math.degrees(self.angle),
+                    math.degrees(self.coverage_softness),
+                    self.slope_holding,
+                )
                 if self._coverage():
                     yield _APPLY_MATERIAL
                     depsgraph = context.evaluated_depsgraph_get()
-                    slope = coverage.steepest(*edge)
-                    steps = coverage.coverage_masks_steps(
-                        applied, depsgraph, self.coverage_mask, slope
+                    smoothing = self.coverage_smoothing or scene.snow_cover.depth
+                    steps = coverage.coverage_steps(
+                        applied, depsgraph, self.coverage_mask, smoothing
                     )
-                    masks = yield from snow_curvature.scaled(steps, _APPLY_MATERIAL, 1.0)
+                    masks, snow_ground = yield from snow_curvature.scaled(
+                        steps, _APPLY_MATERIAL, 1.0
+                    )
+                    notes += _smoothing_notes(smoothing, snow_ground)
                 yield 1.0
             except (TypeError, ValueError) as exc:
                 self.report({"ERROR"}, f"Snow applied to nothing: {exc}")
@@ -373,8 +380,7 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                     done += 1
             summary = ""
             if self._coverage():
-                mixed = coverage.write_coverage(applied, masks, snow_material(), *edge)
-                notes += _shared_mask_notes(mixed["shared"])
+                mixed = coverage.write_coverage(applied, masks, snow_ground, snow_material(), *edge)
                 if mixed["mixed"]:
                     summary = "; snow mixed over " + ", ".join(f"'{m}'" for m in mixed["mixed"])
             for obj in applied:
@@ -418,13 +424,22 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
         return own
 
 
-def _shared_mask_notes(shared: list) -> list[str]:
-    """Report lines for the meshes of linked duplicates (coverage.write_coverage)."""
-    return [
-        f"linked duplicates share mesh '{name}' and so one sky mask (snow wherever any of "
-        "them is open to the sky): Object > Relations > Make Single User to split them"
-        for name in shared
-    ]
+def _smoothing_notes(smoothing: float, snow_ground) -> list[str]:
+    """Report lines when the coverage's smoothing length is clamped to the ground's grid:
+    finer than its cells, or longer than the whole ground."""
+    g = snow_ground.grid
+    extent = max(g.nx * g.hx, g.ny * g.hy)
+    if smoothing >= extent:
+        return [
+            f"the smoothing ({smoothing:.3g}) is longer than the snow's whole extent "
+            f"({extent:.3g}): the ground is smoothed as one; lower Smoothing for finer landforms"
+        ]
+    if smoothing < 2.0 * max(g.hx, g.hy):
+        return [
+            f"the smoothing ({smoothing:.3g}) is finer than the ground's cells "
+            f"({max(g.hx, g.hy):.3g}): the slope is that of the surface itself"
+        ]
+    return []
 
 
 def bind_scene_drivers(scene: bpy.types.Scene) -> None:

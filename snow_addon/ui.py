@@ -178,6 +178,8 @@ class SNOW_PT_apply(_SubPanel, bpy.types.Panel):
         sub.active = settings.material_mode == "COVERAGE"  # Replace covers every face
         sub.prop(context.scene.snow_cover, "angle")  # one slope limit: cover and coverage
         sub.prop(settings, "coverage_softness")
+        sub.prop(settings, "slope_holding")
+        sub.prop(settings, "coverage_smoothing")
         sub.prop(settings, "coverage_mask")
         col.prop(settings, "follow_animation")
         col.operator("snow.apply", icon="MATERIAL")

@@ -1,26 +1,33 @@
 """Snow coverage over the user's own materials: Apply Snow in "Coverage" mode mixes the snow
 shader over each material of the objects (every slot, any shader) instead of replacing it.
 
-The mix factor is ``slope x names.ATTR_COVERAGE``:
+Where snow lies is read per area, in world space, from the scene's snow ground
+(core.ground): a packed float image (names.GROUND_IMAGE_NAME) over the XY extent of every
+object with snow, made from the evaluated shapes (after modifiers) of everything visible,
+linked duplicates and instances included. The mix factor at a shaded point is
 
-- slope: from the faces' true normal in world space (the Geometry node: smooth shading and bump
-  maps do not move snow; snow lies where the geometry faces up), so it is exact for every
-  instance of a linked duplicate, under any transform and through any animation: 1 up to
-  ``angle - softness / 2`` from straight up, 0 beyond ``angle + softness / 2``, a smoothstep
-  of the normal's z between (a soft edge where the user's material shows through thin snow).
-  ``angle`` is the snow cover's Coverage Angle (core.cover.CoverSettings.angle: the cover ends
-  there, the coverage is half way there), ``softness`` core.fields.COVERAGE_SOFTNESS unless
-  Apply Snow's Edge Softness says otherwise; both are inputs of each material's group node;
-- the attribute (a point attribute of each mesh, in [0, 1]): how open to the sky the vertex is,
-  from the same top-down max-height raster the snow cover uses (core.cover.rasterise_max), times
-  an optional user vertex group. Meshes without it get no snow from the mix: a shared material
-  only shows snow on the objects snow was applied to.
+    open x edge(up) x holding(up) x wall(true normal) x names.ATTR_COVERAGE
 
-One shared node group (names.COVERAGE_GROUP_NAME) holds the mix; each material gets one group
-node of it and one Snow Illumination node, once (tagged names.COVERAGE_TAG), so applying again
-never duplicates anything. Undo restores the materials (Blender's undo); ``unmix`` removes the
-mix by hand. Linked duplicates share their mesh, so they share the sky attribute: it is the
-per-vertex maximum over the duplicates given (each copy's slope stays its own).
+- open: 0 where the point lies under the ground's top at its (x, y) (under a table, a roof,
+  an overhang), 1 on the top, whatever the mesh's vertex count (a floor of one quad too);
+- up: the cosine of the slope of the top smoothed over the smoothing length (snow fills the
+  roughness it buries); off the image, the true normal's;
+- edge: 1 up to ``angle - softness / 2`` from straight up, 0 beyond ``angle + softness / 2``,
+  a smoothstep of the cosine between; ``angle`` is the cover's Coverage Angle, ``softness``
+  core.fields.COVERAGE_SOFTNESS unless Apply Snow's Edge Softness says otherwise;
+- holding: core.ground.holding (McClung and Schaerer's snow-holding slopes), blended in by
+  the Slope Holding input (0: off);
+- wall: faces steeper than core.ground.WALL_FULL from the true normal thin out (walls and
+  undersides get none);
+- the attribute: the user's optional painted mask (1 where none). Meshes without it get no
+  snow from the mix: a shared material only shows snow on the objects snow was applied to.
+
+All of it is node math on a packed image and a mesh attribute: a saved file renders the
+same without the add-on. Moving an object after Apply Snow moves it off its ground: apply
+again. One shared node group (names.COVERAGE_GROUP_NAME) holds the mix; each material gets
+one group node of it and one Snow Illumination node, once (tagged names.COVERAGE_TAG), so
+applying again never duplicates anything. Undo restores the materials (Blender's undo);
+``unmix`` removes the mix by hand.
 """
 
 from __future__ import annotations
@@ -31,19 +38,25 @@ import bpy
 import numpy as np
 
 from ..core import cover as core
-from ..core import curvature, fields, names
+from ..core import curvature, fields, ground, names
 from . import compat, materials, mesh, shader
 from .cover import GEOMETRY_TYPES, is_cover
 
-REVISION = 1  # of the mix inside a material (names.COVERAGE_TAG)
+REVISION = 2  # of the mix inside a material (names.COVERAGE_TAG)
 ANGLE = "Angle"  # group inputs (radians)
 SOFTNESS = "Softness"
+HOLDING = "Slope Holding"  # group input (0: off, 1: core.ground.holding)
 DEFAULT_ANGLE = math.radians(core.CoverSettings().angle)
 DEFAULT_SOFTNESS = math.radians(fields.COVERAGE_SOFTNESS)
+DEFAULT_HOLDING = 1.0
+DEFAULT_SMOOTHING = core.CoverSettings().depth  # scene units: the snow's depth
+GROUND_NODE = "Ground"  # the group's image node (names.GROUND_IMAGE_NAME)
+GROUND_MAP = "Ground Map"  # world XY -> the image's UV: position x Scale + Offset
 
 
 def ensure_group() -> bpy.types.ShaderNodeTree:
-    """The shared coverage group: Surface, Snow (shaders), Angle, Softness -> Shader."""
+    """The shared coverage group: Surface, Snow (shaders), Angle, Softness, Slope Holding ->
+    Shader (its ground image and mapping set by set_ground)."""
     group = bpy.data.node_groups.get(names.COVERAGE_GROUP_NAME)
     if group is not None and group.get(names.REV_KEY) == REVISION:
         return group
@@ -58,6 +71,9 @@ def ensure_group() -> bpy.types.ShaderNodeTree:
         item = iface.new_socket(name, in_out="INPUT", socket_type="NodeSocketFloat")
         item.default_value, item.min_value, item.max_value = default, 0.0, math.pi / 2
         item.subtype = "ANGLE"
+    item = iface.new_socket(HOLDING, in_out="INPUT", socket_type="NodeSocketFloat")
+    item.default_value, item.min_value, item.max_value = DEFAULT_HOLDING, 0.0, 1.0
+    item.subtype = "FACTOR"
     iface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
     _build(group)
     group[names.REV_KEY] = REVISION
@@ -65,36 +81,113 @@ def ensure_group() -> bpy.types.ShaderNodeTree:
 
 
 def _build(group: bpy.types.ShaderNodeTree) -> None:
+    """The mix of the module docstring, node for node as core.ground.coverage_at."""
     nodes, links = group.nodes, group.links
     gin, gout = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
 
-    def math_node(op, a, b=None):
+    def feed(socket, value):
+        if isinstance(value, bpy.types.NodeSocket):
+            links.new(value, socket)
+        elif value is not None:
+            socket.default_value = value
+
+    def math_node(op, a, b=None, clamp=False):
         node = nodes.new("ShaderNodeMath")
-        node.operation = op
+        node.operation, node.use_clamp = op, clamp
         for socket, value in zip(node.inputs, (a, b), strict=False):
-            if isinstance(value, bpy.types.NodeSocket):
-                links.new(value, socket)
-            elif value is not None:
-                socket.default_value = value
+            feed(socket, value)
         return node.outputs[0]
 
+    def smoothstep(value, lo, hi):
+        ramp = nodes.new("ShaderNodeMapRange")
+        ramp.interpolation_type = "SMOOTHSTEP"
+        for key, v in (("Value", value), ("From Min", lo), ("From Max", hi)):
+            feed(ramp.inputs[key], v)
+        return ramp.outputs["Result"]
+
+    def z_of(vector):
+        split = nodes.new("ShaderNodeSeparateXYZ")
+        links.new(vector, split.inputs[0])
+        return split.outputs["Z"]
+
+    geometry = nodes.new("ShaderNodeNewGeometry")
+    where = nodes.new("ShaderNodeVectorMath")
+    where.operation, where.name = "MULTIPLY_ADD", GROUND_MAP
+    links.new(geometry.outputs["Position"], where.inputs[0])
+    image = nodes.new("ShaderNodeTexImage")
+    image.name, image.interpolation, image.extension = GROUND_NODE, "Linear", "CLIP"
+    links.new(where.outputs[0], image.inputs["Vector"])
+    channels = nodes.new("ShaderNodeSeparateColor")
+    links.new(image.outputs["Color"], channels.inputs[0])
+    top, smooth_up, tol = (channels.outputs[k] for k in ("Red", "Green", "Blue"))
+    inside = image.outputs["Alpha"]
+    z, true_up = z_of(geometry.outputs["Position"]), z_of(geometry.outputs["True Normal"])
+    # open: clamp((z - top + 2 tol) / max(tol, eps)) on the image, 1 off it
+    below = math_node("ADD", math_node("SUBTRACT", z, top), math_node("MULTIPLY", tol, 2.0))
+    shelter = math_node("DIVIDE", below, math_node("MAXIMUM", tol, ground.MIN_TOLERANCE), True)
+    open_ = math_node(
+        "SUBTRACT", 1.0, math_node("MULTIPLY", inside, math_node("SUBTRACT", 1.0, shelter))
+    )
+    # up: the smoothed slope's cosine on the image, the true normal's off it
+    up = math_node(
+        "ADD", true_up, math_node("MULTIPLY", inside, math_node("SUBTRACT", smooth_up, true_up))
+    )
     half = math_node("MULTIPLY", gin.outputs[SOFTNESS], 0.5)
     bare = math_node("COSINE", math_node("ADD", gin.outputs[ANGLE], half))  # no snow below
-    full = math_node("COSINE", math_node("SUBTRACT", gin.outputs[ANGLE], half))  # all snow above
-    up = nodes.new("ShaderNodeSeparateXYZ")
-    links.new(nodes.new("ShaderNodeNewGeometry").outputs["True Normal"], up.inputs[0])
-    ramp = nodes.new("ShaderNodeMapRange")
-    ramp.interpolation_type = "SMOOTHSTEP"
-    links.new(up.outputs["Z"], ramp.inputs["Value"])
-    links.new(bare, ramp.inputs["From Min"])
-    links.new(full, ramp.inputs["From Max"])
+    full = math_node("COSINE", math_node("SUBTRACT", gin.outputs[ANGLE], half))  # all above
+    edge = smoothstep(up, bare, full)
+    cos = math.cos
+    hold = smoothstep(up, cos(math.radians(ground.NO_HOLD)), cos(math.radians(ground.FULL_HOLD)))
+    hold = math_node(
+        "SUBTRACT",
+        1.0,
+        math_node("MULTIPLY", gin.outputs[HOLDING], math_node("SUBTRACT", 1.0, hold)),
+    )
+    wall = smoothstep(
+        true_up, cos(math.radians(ground.WALL_NONE)), cos(math.radians(ground.WALL_FULL))
+    )
     sky = nodes.new("ShaderNodeAttribute")
     sky.attribute_type, sky.attribute_name = "GEOMETRY", names.ATTR_COVERAGE
+    factor = sky.outputs["Fac"]
+    for term in (open_, edge, hold, wall):
+        factor = math_node("MULTIPLY", factor, term)
     mix = nodes.new("ShaderNodeMixShader")
-    links.new(math_node("MULTIPLY", ramp.outputs["Result"], sky.outputs["Fac"]), mix.inputs[0])
+    links.new(factor, mix.inputs[0])
     links.new(gin.outputs["Surface"], mix.inputs[1])
     links.new(gin.outputs["Snow"], mix.inputs[2])
     links.new(mix.outputs["Shader"], gout.inputs["Shader"])
+
+
+def set_ground(snow_ground: ground.Ground) -> bpy.types.Image:
+    """Write ``snow_ground`` (core.ground.pixels) into the packed float image
+    names.GROUND_IMAGE_NAME and point the coverage group's image node and mapping at it (the
+    image's pixel centres on the grid's nodes). Returns the image."""
+    group = ensure_group()
+    g = snow_ground.grid
+    img = bpy.data.images.get(names.GROUND_IMAGE_NAME)
+    if img is not None and (img.library is not None or not img.is_float):
+        img.name = names.GROUND_IMAGE_NAME + " (old)"  # not ours to write: a new one
+        img = None
+    if img is None:
+        img = bpy.data.images.new(
+            names.GROUND_IMAGE_NAME, g.nx, g.ny, alpha=True, float_buffer=True
+        )
+    elif tuple(img.size) != (g.nx, g.ny):
+        img.scale(g.nx, g.ny)
+    img.colorspace_settings.name = "Non-Color"
+    img.alpha_mode = "CHANNEL_PACKED"
+    img.pixels.foreach_set(ground.pixels(snow_ground).ravel())
+    img.pack()
+    group.nodes[GROUND_NODE].image = img
+    where = group.nodes[GROUND_MAP]
+    width, height = g.nx * g.hx, g.ny * g.hy
+    where.inputs[1].default_value = (1.0 / width, 1.0 / height, 0.0)
+    where.inputs[2].default_value = (
+        (0.5 * g.hx - g.x0) / width,
+        (0.5 * g.hy - g.y0) / height,
+        0.0,
+    )
+    return img
 
 
 def _output(tree) -> bpy.types.Node | None:
@@ -187,18 +280,14 @@ def user_mask(me: bpy.types.Mesh, name: str) -> np.ndarray:
     return np.clip(value, 0.0, 1.0)
 
 
-def _scene_geometry(depsgraph, shapes: dict) -> list:
+def _scene_geometry_steps(depsgraph):
     """(original object or None for an instance, world vertices, int32 triangles) of every
-    visible piece of geometry except snow covers. ``shapes`` ({original object: world (vertices,
-    triangles)} of objects already read whose shape is the one shown) are taken as they are,
-    not read again."""
+    visible piece of geometry except snow covers, evaluated (after modifiers), in steps:
+    yields after each piece (a share in [0, 1) that approaches 1), returns the list."""
     out = []
     for inst in depsgraph.object_instances:
         ob = inst.object
         if ob.type not in GEOMETRY_TYPES or is_cover(ob):
-            continue
-        if not inst.is_instance and ob.original in shapes:
-            out.append((ob.original, *shapes[ob.original]))
             continue
         me = ob.to_mesh()
         try:
@@ -213,102 +302,116 @@ def _scene_geometry(depsgraph, shapes: dict) -> list:
             tris = tris[:, ::-1]
         owner = None if inst.is_instance else ob.original
         out.append((owner, local @ m[:3, :3].T + m[:3, 3], tris))
+        yield len(out) / (len(out) + 1)
     return out
 
 
-def steepest(angle: float, softness: float) -> float:
-    """Degrees: the steepest slope the edge of set_edge leaves snow on (below 90)."""
-    return min(angle + softness / 2.0, 89.0)
+def _with_snow(owner) -> bool:
+    """An object snow was applied to before (its mesh has the coverage attribute)."""
+    attributes = getattr(getattr(owner, "data", None), "attributes", None)
+    return attributes is not None and names.ATTR_COVERAGE in attributes
 
 
-def coverage_masks(objects, depsgraph, mask_name: str = "", slope: float | None = None) -> dict:
-    """{mesh: (n,) names.ATTR_COVERAGE values} for the meshes of ``objects``: sky exposure
-    (core.cover.sky_exposure of the shape the attribute lives on, mesh.world_geometry, under
-    everything else in the view layer and itself; its own faces up to ``slope`` degrees steep
-    do not hide it; None: the default edge's steepest) times the user's painted mask
-    ``mask_name`` (if given). A mesh shared by linked duplicates gets the per-vertex maximum
-    over them. Nothing is written; a ValueError names the object."""
-    return curvature.finish(coverage_masks_steps(objects, depsgraph, mask_name, slope))
+def coverage(objects, depsgraph, mask_name: str = "", smoothing: float = DEFAULT_SMOOTHING):
+    """:func:`coverage_steps` in one go: (masks, ground)."""
+    return curvature.finish(coverage_steps(objects, depsgraph, mask_name, smoothing))
 
 
-_READ_SHARE = 0.2  # of coverage_masks_steps's progress: reading the objects' shapes
+_READ_SHARE = 0.3  # of coverage_steps's progress: reading the scene's shapes
 
 
-def coverage_masks_steps(objects, depsgraph, mask_name: str = "", slope: float | None = None):
-    """:func:`coverage_masks` in steps: yields the share done after reading each object's shape
-    and after each chunk of each sky raster (core.cover.sky_exposure_steps); returns the masks.
-    Each mesh is read once: an object's own shape, where it is the one shown, is also its
-    shape as an occluder of the others."""
-    if slope is None:
-        slope = steepest(math.degrees(DEFAULT_ANGLE), math.degrees(DEFAULT_SOFTNESS))
+def coverage_steps(objects, depsgraph, mask_name: str = "", smoothing=DEFAULT_SMOOTHING):
+    """What Apply Snow's coverage writes, computed in steps (nothing is written): returns
+    ({mesh: (n,) names.ATTR_COVERAGE values, the painted ``mask_name`` or ones}, the
+    core.ground.Ground of the scene over the XY extent of ``objects`` and of the objects snow
+    was applied to before, smoothed over ``smoothing`` scene units). Yields the share done
+    after each piece of geometry read and each chunk rasterised. A ValueError names what to
+    change."""
     objects = list(objects)
-    world, shown = {}, {}  # per object: its world shape; those that are the shape shown
-    for index, obj in enumerate(objects):
-        local, tris, note = mesh.object_shape(obj, depsgraph)
-        world[obj] = mesh.to_world(obj, local, tris)
-        del local, tris
-        if note is None:
-            shown[obj.original] = world[obj]
-        yield _READ_SHARE * (index + 1) / len(objects)
-    scene = _scene_geometry(depsgraph, shown)
-    yield _READ_SHARE
     masks = {}
-    for index, obj in enumerate(objects):
-        v, t = world[obj]
-        others = [(ov, ot) for owner, ov, ot in scene if owner is not obj.original]
-        own = obj.original.data
-        steps = core.sky_exposure_steps(v, t, others, slope=slope)
-        share = (1.0 - _READ_SHARE) / len(objects)
-        try:
-            exposure = yield from curvature.scaled(
-                steps, _READ_SHARE + index * share, _READ_SHARE + (index + 1) * share
-            )
-        except ValueError as exc:
-            raise ValueError(f"'{obj.name}': {exc}") from None
-        if mask_name:
-            exposure = exposure * user_mask(own, mask_name)
-        previous = masks.get(own)
-        masks[own] = exposure if previous is None else np.maximum(previous, exposure)
-    return masks
+    for obj in objects:
+        me = obj.original.data
+        values = user_mask(me, mask_name) if mask_name else np.ones(len(me.vertices))
+        previous = masks.get(me)
+        masks[me] = values if previous is None else np.maximum(previous, values)
+    pieces = yield from curvature.scaled(_scene_geometry_steps(depsgraph), 0.0, _READ_SHARE)
+    targets = {obj.original for obj in objects}
+    own = [v for owner, v, _t in pieces if owner in targets or _with_snow(owner)]
+    own = [v for v in own if len(v)]
+    if not own:
+        names_ = ", ".join(f"'{obj.name}'" for obj in objects)
+        raise ValueError(f"{names_}: no visible faces to put snow on (unhide them)")
+    lo = np.min([v.min(axis=0) for v in own], axis=0)
+    hi = np.max([v.max(axis=0) for v in own], axis=0)
+    grid = ground.fit(lo, hi, smoothing)
+    top = np.full((grid.ny, grid.nx), -np.inf)
+    x1, y1 = grid.x0 + grid.hx * (grid.nx - 1), grid.y0 + grid.hy * (grid.ny - 1)
+    near = []
+    for _owner, v, t in pieces:  # only the triangles that reach the grid
+        if not len(t):
+            continue
+        tx, ty = v[t, 0], v[t, 1]
+        keep = (tx.max(axis=1) >= grid.x0) & (tx.min(axis=1) <= x1)
+        keep &= (ty.max(axis=1) >= grid.y0) & (ty.min(axis=1) <= y1)
+        if keep.any():
+            near.append((v, t[keep]))
+    total = max(sum(len(t) for _v, t in near), 1)
+    done = 0
+    for v, t in near:
+        for part in core.rasterise_max_steps(v, t, grid, out=top):
+            yield _READ_SHARE + (1.0 - _READ_SHARE) * (done + part * len(t)) / total
+        done += len(t)
+    return masks, ground.build(grid, top, smoothing)
 
 
 def apply_coverage(
-    objects, depsgraph, template: bpy.types.Material, mask_name="", *edge: float
+    objects,
+    depsgraph,
+    template: bpy.types.Material,
+    mask_name="",
+    *edge: float,
+    smoothing: float = DEFAULT_SMOOTHING,
 ) -> dict:
-    """coverage_masks then write_coverage (``edge``: their angle and softness, degrees):
-    everything is computed before anything is written, so a ValueError changes nothing."""
-    angle, softness = edge or (math.degrees(DEFAULT_ANGLE), math.degrees(DEFAULT_SOFTNESS))
-    masks = coverage_masks(objects, depsgraph, mask_name, steepest(angle, softness))
-    return write_coverage(objects, masks, template, angle, softness)
+    """coverage then write_coverage (``edge``: their angle, softness in degrees and slope
+    holding): everything is computed before anything is written, so a ValueError changes
+    nothing."""
+    masks, snow_ground = coverage(objects, depsgraph, mask_name, smoothing)
+    return write_coverage(objects, masks, snow_ground, template, *edge)
 
 
 #: Degrees: the narrowest edge written (a Map Range from x to x gives 0, no snow at all)
 MIN_SOFTNESS = 0.01
 
 
-def set_edge(material: bpy.types.Material, angle: float, softness: float) -> None:
+def set_edge(
+    material: bpy.types.Material, angle: float, softness: float, holding=DEFAULT_HOLDING
+) -> None:
     """The slope edge of a mixed material: full snow up to ``angle - softness / 2`` degrees
     from straight up, none beyond ``angle + softness / 2`` (written on its group node;
-    softness 0 is a sharp edge, MIN_SOFTNESS wide)."""
+    softness 0 is a sharp edge, MIN_SOFTNESS wide), and its Slope Holding (0 to 1)."""
     node = compat.node_tree(material).nodes.get(names.COVERAGE_NODE_NAME)
     if node is not None and node.bl_idname == "ShaderNodeGroup":
         node.inputs[ANGLE].default_value = math.radians(angle)
         node.inputs[SOFTNESS].default_value = math.radians(max(softness, MIN_SOFTNESS))
+        node.inputs[HOLDING].default_value = min(max(holding, 0.0), 1.0)
 
 
 def write_coverage(
     objects,
     masks: dict,
+    snow_ground: ground.Ground,
     template: bpy.types.Material,
     angle: float = math.degrees(DEFAULT_ANGLE),
     softness: float = math.degrees(DEFAULT_SOFTNESS),
+    holding: float = DEFAULT_HOLDING,
 ) -> dict:
     """Snow over the objects' own materials: the coverage attribute (``masks``, from
-    coverage_masks) on each mesh, every material slot mixed once (an empty slot, or an object
-    without materials, gets ``template`` itself: plain snow; a plain snow material stays), the
-    slope edge of every mixed one set to ``angle`` and ``softness`` (degrees, set_edge).
-    Returns {"mixed": [material names newly mixed], "meshes": count, "shared": [mesh names
-    of linked duplicates]}."""
+    coverage) on each mesh, the ground image (set_ground), every material slot mixed once (an
+    empty slot, or an object without materials, gets ``template`` itself: plain snow; a plain
+    snow material stays), the slope edge of every mixed one set (set_edge: ``angle`` and
+    ``softness`` in degrees, ``holding``). Returns {"mixed": [material names newly mixed],
+    "meshes": count}."""
+    set_ground(snow_ground)
     for me, values in masks.items():
         attr = me.attributes.get(names.ATTR_COVERAGE)
         if attr is not None and (attr.data_type != "FLOAT" or attr.domain != "POINT"):
@@ -328,9 +431,5 @@ def write_coverage(
             if not plain_snow and mix(slot.material, template):
                 mixed.append(slot.material.name)
             if is_mixed(slot.material) and slot.material.library is None:
-                set_edge(slot.material, angle, softness)
-    users = {}
-    for obj in objects:
-        users.setdefault(obj.original.data, []).append(obj)
-    shared = [me.name for me, objs in users.items() if len(objs) > 1]
-    return {"mixed": mixed, "meshes": len(masks), "shared": shared}
+                set_edge(slot.material, angle, softness, holding)
+    return {"mixed": mixed, "meshes": len(masks)}

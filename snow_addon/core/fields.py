@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import snowfield
+from . import ground, snowfield
 from .cover import AUTO_VERTICES
 from .curvature import MIN_NEIGHBOURS
 from .surface import DEFAULT_CURVATURE
@@ -154,6 +154,13 @@ APPLY_FIELDS = (
     _row("coverage_softness", "Edge Softness", "Slope range over which the snow fades into "
          "the object's own material, centred on the Coverage Angle (0: a sharp edge)", None,
          default=COVERAGE_SOFTNESS, min=0.0, max=90.0, unit="ANGLE"),
+    _row("coverage_smoothing", "Smoothing", "Snow lies by the slope of its own surface: "
+         "the ground smoothed over this length, so the roughness it buries does not show "
+         "(0: the cover's Depth)", None, default=0.0, min=0.0, soft_max=5.0, **_LENGTH),
+    _row("slope_holding", "Slope Holding", "How much steep slopes shed their snow: full on "
+         f"slopes up to {ground.FULL_HOLD:g} degrees, none beyond {ground.NO_HOLD:g} (McClung "
+         "and Schaerer), on top of the Coverage Angle (0: off)", None,
+         default=1.0, min=0.0, max=1.0),
     _row("coverage_mask", "Coverage Mask", "Optional point attribute (float or colour, 0 to 1) "
          "painted on the meshes: the snow coverage is multiplied by it", None, default=""),
     _row("follow_animation", "Follow Animation", "Keep curvature and coverage current as the "

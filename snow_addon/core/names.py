@@ -50,10 +50,13 @@ SOCKET_CRYSTAL_SOURCE = "Crystal Source"
 SOCKET_DEBUG_OUTPUT = "Debug Output"
 
 # -- snow coverage over the user's own materials (blender.coverage) --------------------------
-#: point attribute: how open to the sky each vertex is, times the user's mask, in [0, 1]
+#: point attribute: the user's mask in [0, 1] (1 unpainted); meshes without it get no snow
 ATTR_COVERAGE = "snow_coverage"
-#: the shared node group mixing the snow over a material: slope (world normal) x ATTR_COVERAGE
+#: the shared node group mixing the snow over a material: the snow ground (GROUND_IMAGE_NAME:
+#: shelter and smoothed slope per area) x the true normal's wall cut x ATTR_COVERAGE
 COVERAGE_GROUP_NAME = "Snow Coverage"
+#: the packed float image of the scene's snow ground (core.ground.pixels), read in world space
+GROUND_IMAGE_NAME = "Snow Ground"
 COVERAGE_NODE_NAME = "Snow Coverage"  # its group node inside a coverage-mixed material
 #: custom property on a coverage-mixed material: the revision of the mix (mixed once)
 COVERAGE_TAG = "snow_coverage_mixed"

@@ -1,0 +1,178 @@
+"""Where snow lies, read per area from the snowpack's ground seen from above, pure numpy.
+
+Apply Snow's coverage is decided on a world-space grid, not at the meshes' vertices, so a floor
+of one quad and a terrain of a million vertices are read alike:
+
+- **top** (m, world z): the highest surface over each grid node (core.cover.rasterise_max over
+  every piece of geometry in the scene). A point lower than the top at its (x, y) by more than
+  the node's ``tolerance`` is under something: no snow falls there (shelter per area).
+- **smoothed slope**: snow fills the roughness it buries and lies by the slope of its own,
+  smoother surface. The top is low-passed over a length ``smoothing`` (metres, by default the
+  snow depth: Veitinger, Sovilla and Purves 2014, The Cryosphere 8, 547-569, find the snow
+  surface smoothed at the scale of the snow depth; Helbig and van Herwijnen 2017) with
+  core.drape's box passes, along neighbours only where the step between them is no steeper
+  than EDGE_SLOPE (a table's edge, a wall top are not smeared onto the floor). ``up`` is the
+  cosine of the smoothed surface's slope.
+- **snow-holding** by slope (:func:`holding`): full on slopes up to FULL_HOLD, none beyond
+  NO_HOLD (McClung and Schaerer, The Avalanche Handbook, 3rd ed. 2006, ch. 5: slopes under
+  about 30 degrees hold a full cover, avalanches start on 30 to 45 degrees, and faces steeper
+  than about 50 to 60 degrees sluff continually and rarely hold snow).
+
+:func:`coverage_at` is the snow fraction the coverage shader (blender.coverage) computes from
+the image of :func:`pixels`; it is its numpy twin, and the tests compare the two.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import cover, drape
+
+FULL_HOLD = 30.0  # degrees: gentler slopes hold a full cover (McClung and Schaerer 2006)
+NO_HOLD = 60.0  # degrees: steeper faces rarely hold snow (McClung and Schaerer 2006)
+EDGE_SLOPE = 80.0  # degrees: a step steeper than this between nodes is an edge, not smoothed
+WALL_FULL, WALL_NONE = 75.0, 85.0  # degrees: true faces this steep are walls (no snow)
+CELLS = 1024  # grid nodes along the longer side of the scene's snow at most
+MIN_CELL = 1e-3  # metres: the finest node spacing (a tiny object gets no finer grid)
+TOLERANCE = 1.5  # times the largest step to a linked neighbour: a node's own relief
+MIN_TOLERANCE = 1e-6  # metres: the shader's divisor where a node has none
+EMPTY_DROP = 1.0  # metres below the lowest top: the top written where nothing lies
+
+
+@dataclass(frozen=True)
+class Ground:
+    """A scene's snow ground on ``grid`` (arrays (ny, nx), index [j, i]): ``top`` (m, -inf
+    where nothing lies), ``up`` (cosine of the smoothed slope, NaN where nothing lies),
+    ``tolerance`` (m, 0 where nothing lies) and the ``smoothing`` length used (m)."""
+
+    grid: cover.Grid
+    top: np.ndarray
+    up: np.ndarray
+    tolerance: np.ndarray
+    smoothing: float
+
+
+def fit(lo, hi, smoothing: float, cells: int = CELLS) -> cover.Grid:
+    """The grid over the XY box [lo, hi] (metres): spacing extent / ``cells`` (at least
+    MIN_CELL), a node beyond each side. Raises ValueError for a negative or non-finite
+    ``smoothing``."""
+    if not (math.isfinite(smoothing) and smoothing >= 0.0):
+        raise ValueError(f"the smoothing length must be >= 0 metres, got {smoothing}")
+    lo, hi = np.asarray(lo, dtype=np.float64)[:2], np.asarray(hi, dtype=np.float64)[:2]
+    step = max(float(np.max(hi - lo)) / cells, MIN_CELL)
+    return cover.fit_grid(lo - step, hi + step, step)
+
+
+def radius_nodes(smoothing: float, grid: cover.Grid) -> tuple[int, int]:
+    """Box half widths (nodes along x, y) of a smoothing over ``smoothing`` metres (the box is
+    that wide: core.drape.WIDTH), at most the grid itself (a length far larger than the scene
+    smooths it whole)."""
+    rx = min(round(drape.WIDTH * smoothing / (2.0 * grid.hx)), grid.nx)
+    ry = min(round(drape.WIDTH * smoothing / (2.0 * grid.hy)), grid.ny)
+    return rx, ry
+
+
+def build(grid: cover.Grid, top: np.ndarray, smoothing: float) -> Ground:
+    """The Ground of a top raster (from core.cover.rasterise_max on ``grid``): smoothed over
+    ``smoothing`` metres, its slope's cosine and each node's tolerance."""
+    valid = np.isfinite(top)
+    base = np.where(valid, top, np.nan)
+    scale = float(np.max(np.abs(base[valid]))) if valid.any() else 1.0
+    eps = 1e-6 * max(scale, 1.0)
+    links = cover._links(base, valid, grid, math.tan(math.radians(EDGE_SLOPE)), eps)
+    r = cover._NEIGHBOURS
+    smooth = drape.smoothed(
+        base, links[r.index((1, 0))], links[r.index((0, 1))], radius_nodes(smoothing, grid)
+    )
+    gx, gy = cover._gradient(smooth, links, grid)
+    up = np.where(valid, 1.0 / np.sqrt(1.0 + gx * gx + gy * gy), np.nan)
+    ny, nx = top.shape
+    pad = np.pad(np.where(valid, top, 0.0), 1)
+    step = np.zeros_like(base)
+    for k, (di, dj) in enumerate(r):
+        other = pad[1 + dj : 1 + dj + ny, 1 + di : 1 + di + nx]
+        step = np.maximum(step, np.where(links[k], np.abs(other - np.where(valid, top, 0.0)), 0))
+    tolerance = np.where(valid, TOLERANCE * step + eps, 0.0)
+    return Ground(grid, top, up, tolerance, smoothing)
+
+
+def smoothstep(edge0, edge1, x):
+    """Hermite smoothstep of x from 0 at edge0 to 1 at edge1 (as Blender's Map Range)."""
+    t = np.clip((np.asarray(x, dtype=np.float64) - edge0) / (edge1 - edge0), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def holding(up, strength: float = 1.0):
+    """Share of a full cover a slope of cosine ``up`` holds: 1 up to FULL_HOLD, a smoothstep
+    of the cosine to 0 at NO_HOLD; ``strength`` in [0, 1] blends from no limit (0) to it."""
+    full = smoothstep(math.cos(math.radians(NO_HOLD)), math.cos(math.radians(FULL_HOLD)), up)
+    return 1.0 - strength + strength * full
+
+
+def edge(up, angle: float, softness: float):
+    """The user's slope edge (degrees): 1 up to angle - softness / 2 from straight up, a
+    smoothstep of the cosine to 0 at angle + softness / 2 (blender.coverage's Map Range)."""
+    half = 0.5 * softness
+    bare, full = math.cos(math.radians(angle + half)), math.cos(math.radians(angle - half))
+    return smoothstep(bare, full, up)
+
+
+def sample(ground: Ground, xy: np.ndarray) -> np.ndarray:
+    """Bilinear lookup of :func:`pixels` at world points ``xy`` (n, 2) as the shader's image
+    (Linear, Clip: 0 outside the grid): (n, 4)."""
+    g = ground.grid
+    img = pixels(ground).astype(np.float64)
+    u = (xy[:, 0] - g.x0) / g.hx  # pixel centres are the nodes
+    v = (xy[:, 1] - g.y0) / g.hy
+    i0, j0 = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
+    fu, fv = (u - i0)[:, None], (v - j0)[:, None]
+    out = np.zeros((len(xy), 4))
+    for di, dj, w in ((0, 0, (1 - fu) * (1 - fv)), (1, 0, fu * (1 - fv)), (0, 1, (1 - fu) * fv),
+                      (1, 1, fu * fv)):  # fmt: skip
+        i, j = i0 + di, j0 + dj
+        inside = (i >= 0) & (i < g.nx) & (j >= 0) & (j < g.ny)
+        out[inside] += w[inside] * img[j[inside], i[inside]]
+    return out
+
+
+def coverage_at(
+    ground: Ground,
+    points: np.ndarray,
+    true_up: np.ndarray,
+    angle: float,
+    softness: float,
+    strength: float = 1.0,
+) -> np.ndarray:
+    """The snow fraction at world ``points`` (n, 3) of faces whose true normal has z
+    ``true_up``, as the coverage shader computes it (the user's edge ``angle``, ``softness``
+    in degrees, the holding ``strength``): open x edge(up) x holding(up) x wall(true_up). Off
+    the grid ``up`` is the true normal's and nothing shelters."""
+    s = sample(ground, np.asarray(points, dtype=np.float64)[:, :2])
+    top, up, tol, inside = s[:, 0], s[:, 1], s[:, 2], s[:, 3]
+    z = np.asarray(points, dtype=np.float64)[:, 2]
+    shelter = np.clip((z - top + 2.0 * tol) / np.maximum(tol, MIN_TOLERANCE), 0.0, 1.0)
+    open_ = 1.0 - inside + inside * shelter
+    up = inside * up + (1.0 - inside) * np.asarray(true_up, dtype=np.float64)
+    return open_ * edge(up, angle, softness) * holding(up, strength) * wall(true_up)
+
+
+def wall(true_up):
+    """1 for faces gentler than WALL_FULL, a smoothstep to 0 at WALL_NONE (and below)."""
+    return smoothstep(math.cos(math.radians(WALL_NONE)), math.cos(math.radians(WALL_FULL)), true_up)
+
+
+def pixels(ground: Ground) -> np.ndarray:
+    """The image the coverage shader reads, (ny, nx, 4) float32, pixel [j, i] at node (i, j):
+    R the top (EMPTY_DROP below the lowest where nothing lies), G ``up`` (1 where nothing
+    lies), B the tolerance (0 where nothing lies), A 1 on the grid (0 outside it, by Clip)."""
+    valid = np.isfinite(ground.top)
+    floor = float(np.min(ground.top[valid])) - EMPTY_DROP if valid.any() else 0.0
+    out = np.empty((*ground.top.shape, 4), dtype=np.float32)
+    out[..., 0] = np.where(valid, ground.top, floor)
+    out[..., 1] = np.where(valid, ground.up, 1.0)
+    out[..., 2] = ground.tolerance
+    out[..., 3] = 1.0
+    return out
