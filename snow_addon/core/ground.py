@@ -10,9 +10,10 @@ of one quad and a terrain of a million vertices are read alike:
   smoother surface. The top is low-passed over a length ``smoothing`` (metres, by default the
   snow depth: Veitinger, Sovilla and Purves 2014, The Cryosphere 8, 547-569, find the snow
   surface smoothed at the scale of the snow depth; Helbig and van Herwijnen 2017) with
-  core.drape's box passes, along neighbours only where the step between them is no steeper
-  than EDGE_SLOPE (a table's edge, a wall top are not smeared onto the floor). ``up`` is the
-  cosine of the smoothed surface's slope.
+  core.drape's box passes, along neighbours only where the step between them is lower than
+  the smoothing length (buried: a stair's riser under deeper snow) or no steeper than
+  EDGE_SLOPE: a table's edge or a wall top taller than that is not smeared onto the floor.
+  ``up`` is the cosine of the smoothed surface's slope.
 - **snow-holding** by slope (:func:`holding`): full on slopes up to FULL_HOLD, none beyond
   NO_HOLD (McClung and Schaerer, The Avalanche Handbook, 3rd ed. 2006, ch. 5: slopes under
   about 30 degrees hold a full cover, avalanches start on 30 to 45 degrees, and faces steeper
@@ -82,7 +83,8 @@ def build(grid: cover.Grid, top: np.ndarray, smoothing: float) -> Ground:
     base = np.where(valid, top, np.nan)
     scale = float(np.max(np.abs(base[valid]))) if valid.any() else 1.0
     eps = 1e-6 * max(scale, 1.0)
-    links = cover._links(base, valid, grid, math.tan(math.radians(EDGE_SLOPE)), eps)
+    edge = math.tan(math.radians(EDGE_SLOPE))
+    links = cover._links(base, valid, grid, edge, eps + smoothing)  # buried steps smoothed
     r = cover._NEIGHBOURS
     smooth = drape.smoothed(
         base, links[r.index((1, 0))], links[r.index((0, 1))], radius_nodes(smoothing, grid)
@@ -90,11 +92,13 @@ def build(grid: cover.Grid, top: np.ndarray, smoothing: float) -> Ground:
     gx, gy = cover._gradient(smooth, links, grid)
     up = np.where(valid, 1.0 / np.sqrt(1.0 + gx * gx + gy * gy), np.nan)
     ny, nx = top.shape
-    pad = np.pad(np.where(valid, top, 0.0), 1)
-    step = np.zeros_like(base)
+    here = np.where(valid, top, 0.0)
+    pad = np.pad(here, 1)
+    step = np.zeros_like(here)
+    surface = cover._links(base, valid, grid, edge, eps)  # the node's own surface around it
     for k, (di, dj) in enumerate(r):
         other = pad[1 + dj : 1 + dj + ny, 1 + di : 1 + di + nx]
-        step = np.maximum(step, np.where(links[k], np.abs(other - np.where(valid, top, 0.0)), 0))
+        step = np.maximum(step, np.where(surface[k], np.abs(other - here), 0.0))
     tolerance = np.where(valid, TOLERANCE * step + eps, 0.0)
     return Ground(grid, top, up, tolerance, smoothing)
 
@@ -167,12 +171,13 @@ def wall(true_up):
 def pixels(ground: Ground) -> np.ndarray:
     """The image the coverage shader reads, (ny, nx, 4) float32, pixel [j, i] at node (i, j):
     R the top (EMPTY_DROP below the lowest where nothing lies), G ``up`` (1 where nothing
-    lies), B the tolerance (0 where nothing lies), A 1 on the grid (0 outside it, by Clip)."""
+    lies), B the tolerance (0 where nothing lies), A 1 on the grid (0 outside it, by Clip,
+    and where nothing lies anywhere)."""
     valid = np.isfinite(ground.top)
     floor = float(np.min(ground.top[valid])) - EMPTY_DROP if valid.any() else 0.0
     out = np.empty((*ground.top.shape, 4), dtype=np.float32)
     out[..., 0] = np.where(valid, ground.top, floor)
     out[..., 1] = np.where(valid, ground.up, 1.0)
     out[..., 2] = ground.tolerance
-    out[..., 3] = 1.0
+    out[..., 3] = 1.0 if valid.any() else 0.0  # nothing at all: as off the grid
     return out

@@ -1,0 +1,170 @@
+"""core.ground: the snow ground seen from above, against independent truths: the smoothing
+kernel against scipy, a cone's and a staircase's analytic slopes, a table's footprint, the
+holding angles of McClung and Schaerer, and bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from snow_addon.core import cover, drape, ground, terrain
+
+
+def _box(lo, hi):
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    v = np.array(
+        [[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0]]
+        + [[x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]],
+        dtype=np.float64,
+    )
+    quads = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+    return v, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+
+
+def _ground(pieces, smoothing, cells=ground.CELLS, bounds=None):
+    lo = np.min([v.min(axis=0) for v, _ in pieces], axis=0) if bounds is None else bounds[0]
+    hi = np.max([v.max(axis=0) for v, _ in pieces], axis=0) if bounds is None else bounds[1]
+    grid = ground.fit(lo, hi, smoothing, cells)
+    top = np.full((grid.ny, grid.nx), -np.inf)
+    for v, t in pieces:
+        cover.rasterise_max(v, t, grid, out=top)
+    return ground.build(grid, top, smoothing)
+
+
+def test_the_smoothing_kernel_is_scipys_box_filter_twice_per_axis():
+    """Fully linked, away from the edges (where the windows narrow), core.drape's passes are
+    scipy's uniform filter of width 2 r + 1, applied PASSES times along each axis."""
+    rng = np.random.default_rng(4)
+    h = rng.random((60, 80))
+    links = np.ones_like(h, dtype=bool)
+    rx, ry = 4, 3
+    got = drape.smoothed(h, links, links, (rx, ry))
+    want = h
+    for _ in range(drape.PASSES):
+        want = ndimage.uniform_filter1d(want, 2 * rx + 1, axis=1, mode="nearest")
+    for _ in range(drape.PASSES):
+        want = ndimage.uniform_filter1d(want, 2 * ry + 1, axis=0, mode="nearest")
+    inner = np.s_[
+        drape.PASSES * 2 * ry : -drape.PASSES * 2 * ry,
+        drape.PASSES * 2 * rx : -drape.PASSES * 2 * rx,
+    ]
+    np.testing.assert_allclose(got[inner], want[inner], rtol=0, atol=1e-12)
+
+
+def _cone(radius, height, rings=60, segments=96):
+    r = np.linspace(0.0, radius, rings)
+    a = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
+    rr, aa = np.meshgrid(r[1:], a, indexing="ij")
+    v = np.column_stack((rr.ravel() * np.cos(aa.ravel()), rr.ravel() * np.sin(aa.ravel())))
+    v = np.vstack(([0.0, 0.0], v))
+    z = height * (1.0 - np.hypot(v[:, 0], v[:, 1]) / radius)
+    tris = []
+    for k in range(segments):  # the apex fan, then the rings' quads
+        tris.append((0, 1 + k, 1 + (k + 1) % segments))
+    for j in range(rings - 2):
+        for k in range(segments):
+            a0, a1 = 1 + j * segments + k, 1 + j * segments + (k + 1) % segments
+            tris += [(a0, a0 + segments, a1 + segments), (a0, a1 + segments, a1)]
+    return np.column_stack((v, z)), np.array(tris)
+
+
+@pytest.mark.parametrize("smoothing", [0.0, 0.3])
+def test_a_cone_has_its_analytic_slope(smoothing):
+    """A cone of radius 4 and height 2 slopes atan(1/2) = 26.57 degrees everywhere but its
+    apex and rim; smoothed over 0.3 m it still does, a smoothing length off them."""
+    v, t = _cone(4.0, 2.0)
+    g = _ground([(v, t)], smoothing, cells=256)
+    xx, yy = g.grid.xy()
+    r = np.hypot(xx, yy)
+    ring = (r > 0.5 + smoothing) & (r < 3.5 - smoothing)
+    slope = np.degrees(np.arccos(g.up[ring]))
+    assert np.all(np.abs(slope - math.degrees(math.atan(0.5))) < 1.0)
+
+
+def _staircase(rise, run, steps, width=2.0):
+    """Treads (up-facing quads) and vertical risers of a staircase along +x."""
+    parts = []
+    for k in range(steps):
+        x0, x1, z = k * run, (k + 1) * run, k * rise
+        v = np.array([[x0, 0, z], [x1, 0, z], [x1, width, z], [x0, width, z]], dtype=float)
+        parts.append((v, np.array([[0, 1, 2], [0, 2, 3]])))
+        riser = np.array([[x1, 0, z], [x1, width, z], [x1, width, z + rise], [x1, 0, z + rise]])
+        parts.append((riser.astype(float), np.array([[0, 1, 2], [0, 2, 3]])))
+    return parts
+
+
+def test_a_staircase_under_deep_snow_slopes_as_its_mean_and_under_thin_snow_stays_flat():
+    """Risers of 10 cm, treads of 30 cm: under snow smoothed over 60 cm (deeper than a riser,
+    two treads) the surface is the ramp atan(1/3) = 18.43 degrees; over 5 cm (shallower than
+    a riser) each tread stays flat."""
+    rise, run, steps = 0.1, 0.3, 16
+    parts = _staircase(rise, run, steps)
+    bounds = (np.array([0.0, 0.0, 0.0]), np.array([steps * run, 2.0, steps * rise]))
+    deep = _ground(parts, 0.6, cells=240, bounds=bounds)
+    xx, yy = deep.grid.xy()
+    inner = (xx > 1.5) & (xx < steps * run - 1.5) & (yy > 0.7) & (yy < 1.3)
+    slope = np.degrees(np.arccos(deep.up[inner]))
+    assert np.all(np.abs(slope - math.degrees(math.atan(rise / run))) < 2.0)
+    thin = _ground(parts, 0.05, cells=240, bounds=bounds)
+    phase = (xx / run) % 1.0
+    centre = inner & (np.abs(phase - 0.5) < 0.15)
+    assert np.all(thin.up[centre] > math.cos(math.radians(1.0)))
+
+
+def _table(floor=10.0, top=(-1.0, -1.0, 1.0, 1.0), height=0.75):
+    """A floor of ONE quad (z = 0) and a 2 x 2 m table: a 4 cm top on four 6 cm legs."""
+    h = floor / 2
+    quad = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]], dtype=float)
+    x0, y0, x1, y1 = top
+    parts = [_box((x0, y0, height - 0.04), (x1, y1, height))]
+    for x, y in ((x0, y0), (x1 - 0.06, y0), (x0, y1 - 0.06), (x1 - 0.06, y1 - 0.06)):
+        parts.append(_box((x, y, 0.0), (x + 0.06, y + 0.06, height - 0.04)))
+    return (quad, np.array([[0, 1, 2], [0, 2, 3]])), parts
+
+
+def test_the_floor_of_one_quad_under_a_table_gets_no_snow_under_it():
+    """Per area, not per vertex: the floor's four corners all see the sky, the footprint of
+    the table (2 x 2 m) is still bare and the floor beside it white."""
+    floor, table = _table()
+    g = _ground([floor, *table], 0.3)
+    rng = np.random.default_rng(1)
+    p = rng.uniform(-5.0, 5.0, (200_000, 2))
+    points = np.column_stack((p, np.zeros(len(p))))
+    snow = ground.coverage_at(g, points, np.ones(len(p)), 45.0, 15.0)
+    half = np.max(np.abs(p), axis=1)
+    under, beside = half < 1.0 - 0.02, (half > 1.0 + 0.05)
+    assert np.mean(snow[under] > 0.5) <= 0.10
+    assert np.mean(snow[beside] > 0.5) >= 0.80
+    top = np.column_stack((p[under], np.full(under.sum(), 0.75)))
+    assert np.mean(ground.coverage_at(g, top, np.ones(len(top)), 45.0, 15.0) > 0.5) >= 0.95
+
+
+def test_snow_holding_follows_mcclung_and_schaerers_angles():
+    """Full cover up to 30 degrees, none from 60 (The Avalanche Handbook); off at strength 0;
+    never rising with the slope."""
+    deg = np.linspace(0.0, 90.0, 181)
+    hold = ground.holding(np.cos(np.radians(deg)))
+    assert np.all(hold[deg <= ground.FULL_HOLD] == 1.0) and np.all(hold[deg >= ground.NO_HOLD] == 0)
+    assert np.all(np.diff(hold) <= 0.0)
+    assert np.all(ground.holding(np.cos(np.radians(deg)), 0.0) == 1.0)
+    assert (ground.FULL_HOLD, ground.NO_HOLD) == (30.0, 60.0)
+
+
+def test_bad_input_is_named_or_clamped():
+    v, t = terrain.height_field(32, 2.0, amplitude=0.2, seed=2)
+    with pytest.raises(ValueError, match="smoothing"):
+        ground.fit(v.min(axis=0), v.max(axis=0), -1.0)
+    with pytest.raises(ValueError, match="smoothing"):
+        ground.fit(v.min(axis=0), v.max(axis=0), math.nan)
+    huge = _ground([(v, t)], 1e6, cells=64)  # far longer than the 2 m field: smoothed whole
+    assert ground.radius_nodes(1e6, huge.grid) == (huge.grid.nx, huge.grid.ny)
+    valid = np.isfinite(huge.top)
+    assert np.all(np.isfinite(huge.up[valid])) and np.all(huge.up[valid] <= 1.0)
+    flat = _ground([terrain.height_field(8, 2.0, amplitude=0.0)], 0.3, cells=32)
+    assert np.allclose(flat.up[np.isfinite(flat.top)], 1.0)
+    edge_on = np.array([[0, 0, 0], [1, 0, 0], [1, 0, 1.0]])  # nothing seen from above
+    empty = _ground([(edge_on, np.array([[0, 1, 2]]))], 0.3, cells=16)
+    assert np.all(ground.pixels(empty)[..., 3] == 0.0)  # as off the grid: nothing shelters
