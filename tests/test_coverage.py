@@ -9,6 +9,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+import coverage_probe  # noqa: E402
 import scenes  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Vector  # noqa: E402
@@ -17,7 +18,7 @@ from stages import run_stages  # noqa: E402
 
 from snow_addon import operators, properties  # noqa: E402
 from snow_addon.blender import compat, coverage, materials, mesh, shader  # noqa: E402
-from snow_addon.core import cover, names  # noqa: E402
+from snow_addon.core import cover, ground, names  # noqa: E402
 
 
 def _apply(objects, mask=""):
@@ -97,75 +98,71 @@ def test_unmix_gives_the_material_back(addon):
         assert _tree_state(mat) == want[mat.name] and not coverage.is_mixed(mat)
 
 
-def test_shared_material_once_mask_per_object(addon):
-    """Two boxes with one material, one under a roof: the material is mixed once, each mesh
-    gets its own sky mask; linked duplicates share theirs (the maximum)."""
+def _seen_from_above(scene, points, size=(96, 64), hide=()):
+    """The coverage factor (coverage_probe) at world ``points`` seen by an orthographic camera
+    straight above the scene, ``hide`` left out of the camera's view (still in the ground)."""
+    for obj in hide:
+        obj.visible_camera = False
+    cam = scenes.camera(((0.0, 0.0, 1.0), 20.0, (1.5, 0.0, 0.0)))
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 6.0
+    px = coverage_probe.factor_image(scene, size, samples=4)
+    return np.array([px[_pixel(scene, p, size)] for p in points])
+
+
+def test_shared_material_once_shelter_per_instance(addon):
+    """Two boxes with one material, one under a roof, and a linked duplicate of the open one
+    under the roof too: the material is mixed once; the shelter is read where each copy
+    stands (per area, in world space), so the duplicate under the roof is bare and the
+    original white."""
     v, t = scenes.box_arrays((-0.3, -0.3, 0.0), (0.3, 0.3, 0.6))
     shared = scenes.principled("Shared", (0.2, 0.6, 0.2))
     a = scenes._object("Open", v, t)
     b = scenes._object("Covered", v, t)
-    b.location = (3.0, 0.0, 0.0)
+    b.location = (3.0, -0.4, 0.0)
     roof = scenes._object("Roof", *scenes.box_arrays((2.0, -1.0, 2.0), (4.0, 1.0, 2.1)))
     for obj in (a, b):
         obj.data.materials.append(shared)
     dup = scenes._link(bpy.data.objects.new("Open Copy", a.data))
-    dup.location = (3.0, 0.2, 0.0)  # under the roof too, but a duplicate of the open one
+    dup.location = (3.0, 0.4, 0.0)  # under the roof too, but a duplicate of the open one
     bpy.context.view_layer.update()
     result = _apply([a, b, dup])
-    assert result["mixed"] == ["Shared"] and result["shared"] == [a.data.name]
-
-    def mask(obj):
-        values = np.empty(len(obj.data.vertices), dtype=np.float32)
-        obj.data.attributes[names.ATTR_COVERAGE].data.foreach_get("value", values)
-        return values
-
-    top = v[:, 2] > 0.5
-    assert np.all(mask(a)[top] == 1.0)  # the open box's top (and so its duplicate's)
-    assert np.all(mask(b) == 0.0)  # under the roof: no snow on it
+    assert result["mixed"] == ["Shared"] and result["meshes"] == 2
     assert roof.data.attributes.get(names.ATTR_COVERAGE) is None  # not selected: untouched
+    tops = [(0.0, 0.0, 0.6), (3.0, -0.4, 0.6), (3.0, 0.4, 0.6)]
+    seen = _seen_from_above(bpy.context.scene, tops, hide=[roof])
+    assert seen[0] > 0.95 and seen[1] < 0.05 and seen[2] < 0.05, seen
 
 
-def _masks_reading_every_mesh_again(objects, depsgraph, slope):
-    """The masks as they were computed before the steps: every occluder read through
-    to_mesh, each selected object's own shape read a second time (the oracle)."""
-    scene = coverage._scene_geometry(depsgraph, {})
-    out = {}
-    for obj in objects:
-        v, t = mesh.world_geometry(obj, depsgraph)
-        others = [(ov, ot) for owner, ov, ot in scene if owner is not obj.original]
-        exposure = cover.sky_exposure(v, t, others, slope=slope)
-        previous = out.get(obj.data)
-        out[obj.data] = exposure if previous is None else np.maximum(previous, exposure)
-    return out
-
-
-def test_the_masks_in_steps_equal_the_one_shot_and_reading_every_mesh_again(addon, monkeypatch):
-    """The yard's objects (linked duplicates among them), one with a Displace modifier (its
-    shown shape is its own, read once), one subdivided (the base mesh gets the mask, the
-    subdivided one hides the others) and one mirrored: many steps, rising to 1, the same masks
-    as coverage_masks and as reading every mesh again."""
+def test_the_ground_in_steps_equals_the_one_shot(addon, monkeypatch):
+    """The yard's objects (linked duplicates among them), one with a Displace modifier, one
+    subdivided and one mirrored: many steps, rising to 1, the same masks and ground as
+    coverage in one go; the ground is that of the evaluated shapes (the subdivided car's top
+    is where Subdivision Surface put it, not the base mesh's)."""
     built = scenes.props()
     car = built.named["car"]
     wavy = scenes._object("Wavy", *scenes.terrain_plane(3.0, 24))
     wavy.location = (0.0, -4.0, 0.5)
     wavy.modifiers.new("Displace", "DISPLACE").strength = 0.4
-    car.modifiers.new("Subdivision", "SUBSURF").levels = 1
+    car.modifiers.new("Subdivision", "SUBSURF").levels = 2
     built.named["blue"].scale = (-1.0, 1.0, 1.0)
     bpy.context.view_layer.update()
     objects = [o for o in bpy.context.scene.objects if o.type == "MESH"]
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    want = _masks_reading_every_mesh_again(objects, depsgraph, 50.0)
-    assert len(want) == len(objects) - 2  # the barrels share one mesh
-    assert any(0.0 < m.mean() < 1.0 for m in want.values())  # something hides something
     monkeypatch.setattr(cover, "_TRI_CHUNK", 4)
-    steps = coverage.coverage_masks_steps(objects, depsgraph, "", 50.0)
-    shares, got = run_stages(steps)
+    shares, (got, snow) = run_stages(coverage.coverage_steps(objects, depsgraph, "", 0.3))
     assert len(shares) > 3 * len(objects)
     assert np.all(np.diff(shares) >= 0.0) and shares[-1] == 1.0
-    direct = coverage.coverage_masks(objects, depsgraph, "", 50.0)
-    assert set(got) == set(direct) == set(want)
-    for me, values in want.items():
-        assert np.array_equal(got[me], values) and np.array_equal(direct[me], values), me.name
+    masks, direct = coverage.coverage(objects, depsgraph, "", 0.3)
+    assert set(got) == set(masks) and len(masks) == len(objects) - 2  # barrels share a mesh
+    assert all(np.array_equal(got[me], masks[me]) for me in masks)
+    assert np.array_equal(snow.top, direct.top) and np.array_equal(snow.up, direct.up, True)
+    evaluated = car.evaluated_get(depsgraph).to_mesh()
+    world = mesh.read_vertices(evaluated) @ np.array(car.matrix_world)[:3, :3].T
+    car.evaluated_get(depsgraph).to_mesh_clear()
+    base_top, shown_top = mesh.read_vertices(car.data)[:, 2].max(), world[:, 2].max()
+    assert shown_top < base_top - 0.01  # subdivision rounds the roof down
+    near = ground.sample(snow, np.array([[3.2, 2.0]]))[0, 0]  # over the car's roof's middle
+    assert abs(near - shown_top) < 0.003 < base_top - near, (near, shown_top, base_top)
 
 
 def test_a_painted_mask_multiplies_and_a_missing_one_is_named(addon):
@@ -373,6 +370,7 @@ def test_the_coverage_edge_follows_the_cover_angle_and_softness(addon):
     own, planes = _tilted_planes()
     _select(planes)
     seen = {}
+    scene.snow_illumination.slope_holding = 0.0  # the user's edge alone
     for angle, softness in ((25.0, 10.0), (50.0, 10.0), (40.0, 0.0)):
         scene.snow_cover.angle = np.radians(angle)
         scene.snow_illumination.coverage_softness = np.radians(softness)
@@ -397,3 +395,30 @@ def test_the_coverage_edge_follows_the_cover_angle_and_softness(addon):
     at40 = TILTS == 40.0
     assert seen[25.0][at40] < 0.05 and seen[50.0][at40] > 0.95  # the edge moved past 40
     assert 0.2 < seen[25.0][TILTS == 25.0] < 0.8  # inside the soft edge: thin snow
+
+
+def _held(tilt):
+    """McClung and Schaerer's snow-holding slopes as the group draws them: a full cover up to
+    30 degrees, none from 60, Blender's smoothstep of the normal's z between."""
+    lo, hi = np.cos(np.radians(60.0)), np.cos(np.radians(30.0))
+    t = np.clip((np.cos(np.radians(tilt)) - lo) / (hi - lo), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def test_slope_holding_thins_the_snow_on_steep_slopes_on_top_of_the_edge(addon):
+    """With Slope Holding 1 (the default) and the Coverage Angle at 70 degrees, the snow
+    thins from 30 degrees and is gone at 60, as McClung and Schaerer's slopes; at 0.5 half of
+    that thinning."""
+    scene = bpy.context.scene
+    _own, planes = _tilted_planes()
+    _select(planes)
+    scene.snow_cover.angle = np.radians(70.0)
+    scene.snow_illumination.coverage_softness = np.radians(10.0)
+    for holding in (1.0, 0.5):
+        scene.snow_illumination.slope_holding = holding
+        assert _invoke_apply() == {"FINISHED"}
+        got = coverage_probe.factor_image(scene, (180, 24), samples=2)
+        got = np.array([got[_pixel(scene, p.matrix_world.translation, (180, 24))] for p in planes])
+        want = _expected(TILTS, 70.0, 10.0) * (1.0 - holding + holding * _held(TILTS))
+        np.testing.assert_allclose(got, want, atol=0.05)
+    assert got[TILTS == 65.0] > 0.3  # beyond holding's 60 degrees: the half that is kept

@@ -168,12 +168,13 @@ def set_ground(snow_ground: ground.Ground) -> bpy.types.Image:
     if img is not None and (img.library is not None or not img.is_float):
         img.name = names.GROUND_IMAGE_NAME + " (old)"  # not ours to write: a new one
         img = None
+    elif img is not None and tuple(img.size) != (g.nx, g.ny):
+        bpy.data.images.remove(img)  # only the group's node uses it: a new one of the size
+        img = None
     if img is None:
         img = bpy.data.images.new(
             names.GROUND_IMAGE_NAME, g.nx, g.ny, alpha=True, float_buffer=True
         )
-    elif tuple(img.size) != (g.nx, g.ny):
-        img.scale(g.nx, g.ny)
     img.colorspace_settings.name = "Non-Color"
     img.alpha_mode = "CHANNEL_PACKED"
     img.pixels.foreach_set(ground.pixels(snow_ground).ravel())
