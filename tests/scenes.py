@@ -335,10 +335,28 @@ def displaced_surface(transform="object", levels=7) -> Scene:
     return Scene(f"displaced_{transform}", [plane], {"terrain": plane}, view)
 
 
+def table() -> Scene:
+    """A garden table on a paved floor of ONE quad (10 x 10 m, 4 vertices): a 2 x 2 m top
+    (4 cm thick, 75 cm up) on four 6 cm legs, each its own material."""
+    h = 5.0
+    quad = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]], dtype=np.float64)
+    floor = _object("Floor", quad, np.array([[0, 1, 2], [0, 2, 3]]))
+    floor.data.materials.append(principled("Paving", (0.35, 0.3, 0.28)))
+    parts = [box_arrays((-1.0, -1.0, 0.71), (1.0, 1.0, 0.75))]
+    for x, y in ((-1.0, -1.0), (0.94, -1.0), (-1.0, 0.94), (0.94, 0.94)):
+        parts.append(box_arrays((x, y, 0.0), (x + 0.06, y + 0.06, 0.71)))
+    top = _object("Table", *merged(parts))
+    top.data.materials.append(principled("Teak", (0.35, 0.18, 0.08)))
+    sun_and_sky()
+    named = {"floor": floor, "table": top}
+    return Scene("table", [floor, top], named, ((0.5, -1.0, 0.8), 7.0, (0.0, 0.0, 0.3)))
+
+
 BUILDERS = {
     "terrain": heightmap_terrain,
     "level": level,
     "props": props,
     "character": character,
     "bare": bare,
+    "table": table,
 }

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from stages import run_stages
 
 from snow_addon.core import cover, terrain
 
@@ -543,69 +542,3 @@ def test_the_ground_snow_meets_the_wall_at_full_depth():
     np.testing.assert_allclose(c.thickness[at_wall], FLAT.depth * (1 + cover.LIFT), rtol=1e-6)
     border = np.max(np.abs(c.vertices[:, :2]), axis=1) > 2.0 - 1e-9
     assert border.sum() > 100 and np.allclose(c.thickness[border], cover.LIFT * FLAT.depth)
-
-
-# -- sky exposure (the coverage mask) --------------------------------------------------------
-
-
-def test_sky_exposure_is_zero_under_a_roof_and_one_in_the_open():
-    ground = plane(size=6.0, n=61)  # 10 cm vertex spacing
-    roof = box((-1.0, -1.0, 2.0), (1.0, 1.0, 2.2))
-    open_ = cover.sky_exposure(*ground, occluders=[roof])
-    x, y = ground[0][:, 0], ground[0][:, 1]
-    inside = np.maximum(np.abs(x), np.abs(y)) < 1.0 - 0.05
-    outside = np.maximum(np.abs(x), np.abs(y)) > 1.0 + 0.05
-    assert inside.sum() > 300 and np.all(open_[inside] == 0.0)
-    assert np.all(open_[outside] == 1.0)
-    top = cover.sky_exposure(*roof, occluders=[ground])
-    assert np.all(top[roof[0][:, 2] > 2.1] == 1.0) and np.all(top[roof[0][:, 2] < 2.1] < 1.0)
-
-
-def test_sky_exposure_of_a_terrain_sees_its_own_overhang():
-    """A ledge of the mesh itself over its own floor hides the floor under it."""
-    floor = plane(size=4.0, n=41)
-    ledge = box((-2.5, -2.5, 1.0), (0.0, 2.5, 1.3))
-    v = np.vstack((floor[0], ledge[0]))
-    t = np.vstack((floor[1], ledge[1] + len(floor[0])))
-    open_ = cover.sky_exposure(v, t)[: len(floor[0])]
-    x = floor[0][:, 0]
-    assert np.all(open_[x < -0.1] == 0.0) and np.all(open_[x > 0.1] == 1.0)
-
-
-def _sky_exposure_one_shot(vertices, triangles, occluders=(), cells=cover.SKY_CELLS, slope=45.0):
-    """The sky exposure as it was computed before the steps (one raster call per mesh, the
-    four nodes looked up by row and column over all vertices at once): the oracle."""
-    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    scale = max(float(np.max(hi - lo)), float(np.max(np.abs(np.r_[lo, hi]))), 1e-3)
-    step = max(float(np.max(hi[:2] - lo[:2])) / cells, 1e-6 * scale)
-    grid = cover.fit_grid(lo[:2] - step, hi[:2] + step, step)
-    sky = cover.rasterise_max(v, triangles, grid, above=float(lo[2]))
-    for ov, ot in occluders:
-        cover.rasterise_max(ov, ot, grid, out=sky, above=float(lo[2]))
-    tol = math.tan(math.radians(slope)) * math.hypot(grid.hx, grid.hy) + 1e-6 * scale
-    i = np.clip(np.floor((v[:, 0] - grid.x0) / grid.hx).astype(np.int64), 0, grid.nx - 2)
-    j = np.clip(np.floor((v[:, 1] - grid.y0) / grid.hy).astype(np.int64), 0, grid.ny - 2)
-    open_nodes = np.zeros(len(v))
-    for dj in (0, 1):
-        for di in (0, 1):
-            open_nodes += sky[j + dj, i + di] <= v[:, 2] + tol
-    return open_nodes / 4.0
-
-
-def test_sky_exposure_in_steps_yields_per_chunk_and_equals_the_one_shot(monkeypatch):
-    """Chunks of 100 triangles and 500 vertices: many steps, rising to 1, the same values as
-    sky_exposure and as the oracle computed in one go."""
-    v, t = terrain.height_field(64, 4.0, 0.3, 3, 1)
-    roof = box((-1.0, -1.0, 2.0), (1.0, 1.0, 2.2))
-    ledge = box((0.5, -2.5, 0.6), (2.5, 0.0, 0.8))
-    want = _sky_exposure_one_shot(v, t, [roof, ledge], slope=40.0)
-    assert 0.0 < want.mean() < 1.0  # the roof and the ledge hide part of the terrain
-    monkeypatch.setattr(cover, "_TRI_CHUNK", 100)
-    monkeypatch.setattr(cover, "_SKY_VERTICES", 500)
-    steps = cover.sky_exposure_steps(v, t, [roof, ledge], slope=40.0)
-    shares, got = run_stages(steps)
-    assert len(shares) >= len(t) // 100 + len(v) // 500
-    assert np.all(np.diff(shares) >= 0.0) and shares[-1] == 1.0
-    assert np.array_equal(got, want)
-    assert np.array_equal(cover.sky_exposure(v, t, [roof, ledge], slope=40.0), want)

@@ -77,17 +77,14 @@ def test_adjacency_in_two_halves_equals_a_reference(monkeypatch, threads, shuffl
     np.testing.assert_array_equal(nbr, want_nbr)
 
 
-def test_sky_raster_per_thread_equals_one_raster(monkeypatch):
+def test_the_raster_per_thread_equals_one_raster(monkeypatch):
     monkeypatch.setattr(cover, "_TRI_CHUNK", 300)  # 24 chunks over the two threads
-    monkeypatch.setattr(cover, "_SKY_VERTICES", 500)  # the look-ups in 8 chunks
     v, t = terrain.height_field(60, 8.0, 0.3, 4, 0)
-    roof = (np.array([[-1, -1, 2.0], [1, -1, 2.5], [1, 1, 2.0], [-1, 1, 1.5]]), [[0, 1, 2]])
     grid = cover.fit_grid(v[:, :2].min(0), v[:, :2].max(0), 8.0 / 90)
 
     def everything():
         start = np.full((grid.ny, grid.nx), 0.05)
         return (
-            cover.sky_exposure(v, t, [roof], cells=70, slope=30.0),
             cover.rasterise_max(v, t, grid),
             cover.rasterise_max(v, t, grid, out=start, above=0.0),
         )

@@ -15,6 +15,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+import coverage_probe  # noqa: E402
 import scenes  # noqa: E402
 
 from snow_addon.blender import cover, mesh  # noqa: E402
@@ -212,3 +213,47 @@ def test_props_after_apply_keep_their_materials_on_the_sides(addon):
     for top in ((0.0, 0.0, 1.3), (2.0, 0.0, 1.0), (-2.0, -2.0, 0.9), (1.0, -1.5, 0.0)):
         snow = _at(scene, top, img)
         assert min(snow) > 0.6 * max(snow) and min(snow) > 0.4, (top, snow)  # white, lit
+
+
+# -- where snow lies: per area, from the smoothed ground ----------------------------------------
+
+
+def _factor_from_above(scene, centre, scale, size):
+    cam = scenes.camera(((0.0, 0.0, 1.0), 30.0, centre))
+    cam.data.type, cam.data.ortho_scale = "ORTHO", scale
+    return coverage_probe.factor_image(scene, size, samples=4)
+
+
+def test_a_floor_of_one_quad_under_a_table_is_bare_under_it_and_white_beside(addon):
+    """Apply Snow on a floor of 4 vertices (all open to the sky) and its table: seen from
+    straight above with the table left out of the picture, the table's 2 x 2 m footprint
+    holds <= 10 % snow and the floor around it >= 80 %; the table's top is white."""
+    built = scenes.table()
+    _select(built.selected)
+    assert bpy.ops.snow.apply() == {"FINISHED"}
+    scene, size = bpy.context.scene, (120, 120)
+    built.named["table"].visible_camera = False
+    px = _factor_from_above(scene, (0.0, 0.0, 0.0), 4.0, size)  # 4 x 4 m, 3.3 cm a pixel
+    axis = (np.arange(size[0]) + 0.5) / size[0] * 4.0 - 2.0
+    xx, yy = np.meshgrid(axis, -axis)
+    half = np.maximum(np.abs(xx), np.abs(yy))
+    under, beside = half < 0.97, half > 1.05
+    assert np.mean(px[under] > 0.5) <= 0.10
+    assert np.mean(px[beside] > 0.5) >= 0.80
+    built.named["table"].visible_camera = True
+    top = _factor_from_above(scene, (0.0, 0.0, 0.0), 4.0, size)
+    assert np.mean(top[half < 0.9] > 0.5) >= 0.95
+
+
+def test_heightmap_terrain_snow_edges_follow_landforms(addon):
+    """The heightmap terrain (mirrored, scaled parent; 260k vertices here, 1M in the bench):
+    Apply Snow with defaults gives <= 2 snow patches per 1000 px and <= 3 % of the snow in
+    specks under 20 px."""
+    built = scenes.heightmap_terrain(levels=9, mirrored="parent")
+    _select(built.selected)
+    assert bpy.ops.snow.apply() == {"FINISHED"}
+    scenes.camera(built.view)
+    f = coverage_probe.factor_image(bpy.context.scene, (320, 180), 4)
+    per_1000, specks = coverage_probe.patches(f > 0.5)
+    assert per_1000 <= 2.0 and specks <= 0.03, (per_1000, specks)
+    assert 0.3 < np.mean(f > 0.5) < 0.95  # the terrain fills much of the frame, snow on it

@@ -47,7 +47,7 @@ def scenes_bench(quick: bool = False) -> dict:
     """Apply and Add Snow Cover time, cover vertices per tests/scenes scene, and the 1M-face
     displaced terrain (issue 20: cover <= 2 s with automatic resolution), with its core cover
     alone timed, its peak memory and its stages profiled (core_profile)."""
-    names = ["terrain", "level", "props", "character", "bare"]
+    names = ["terrain", "level", "props", "character", "bare", "table"]
     out = _child("cover_scenes_worker", {"scenes": names, "edit_mode_cover": True})
     if not quick:
         big = {

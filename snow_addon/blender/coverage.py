@@ -336,26 +336,25 @@ def coverage_steps(objects, depsgraph, mask_name: str = "", smoothing=DEFAULT_SM
         previous = masks.get(me)
         masks[me] = values if previous is None else np.maximum(previous, values)
     pieces = yield from curvature.scaled(_scene_geometry_steps(depsgraph), 0.0, _READ_SHARE)
+    pieces = [(owner, v, t, *core._bounds(v)) for owner, v, t in pieces if len(v) and len(t)]
     targets = {obj.original for obj in objects}
-    own = [v for owner, v, _t in pieces if owner in targets or _with_snow(owner)]
-    own = [v for v in own if len(v)]
+    own = [(lo, hi) for owner, _v, _t, lo, hi in pieces if owner in targets or _with_snow(owner)]
     if not own:
         names_ = ", ".join(f"'{obj.name}'" for obj in objects)
         raise ValueError(f"{names_}: no visible faces to put snow on (unhide them)")
-    lo = np.min([v.min(axis=0) for v in own], axis=0)
-    hi = np.max([v.max(axis=0) for v in own], axis=0)
-    grid = ground.fit(lo, hi, smoothing)
+    grid = ground.fit(np.min(own, axis=(0, 1)), np.max(own, axis=(0, 1)), smoothing)
     top = np.full((grid.ny, grid.nx), -np.inf)
     x1, y1 = grid.x0 + grid.hx * (grid.nx - 1), grid.y0 + grid.hy * (grid.ny - 1)
     near = []
-    for _owner, v, t in pieces:  # only the triangles that reach the grid
-        if not len(t):
+    for _owner, v, t, lo, hi in pieces:  # only the triangles that reach the grid
+        if hi[0] < grid.x0 or lo[0] > x1 or hi[1] < grid.y0 or lo[1] > y1:
             continue
-        tx, ty = v[t, 0], v[t, 1]
-        keep = (tx.max(axis=1) >= grid.x0) & (tx.min(axis=1) <= x1)
-        keep &= (ty.max(axis=1) >= grid.y0) & (ty.min(axis=1) <= y1)
-        if keep.any():
-            near.append((v, t[keep]))
+        if lo[0] < grid.x0 or hi[0] > x1 or lo[1] < grid.y0 or hi[1] > y1:  # crosses an edge
+            tx, ty = v[t, 0], v[t, 1]
+            keep = (tx.max(axis=1) >= grid.x0) & (tx.min(axis=1) <= x1)
+            keep &= (ty.max(axis=1) >= grid.y0) & (ty.min(axis=1) <= y1)
+            t = t[keep]
+        near.append((v, t))
     total = max(sum(len(t) for _v, t in near), 1)
     done = 0
     for v, t in near:

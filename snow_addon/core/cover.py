@@ -43,7 +43,6 @@ NOISE_OCTAVES = 2  # value-noise octaves, each half the size and amplitude of th
 _CHUNK = 1 << 19  # raster samples (triangle, node) processed at once: bounds the temporaries
 _TRI_CHUNK = 1 << 18  # triangles processed at once
 _BARY_EPS = 1e-9  # barycentric tolerance: nodes exactly on an edge belong to both triangles
-SKY_CELLS = 512  # sky_exposure's raster: cells along the longer side of the mesh, at most
 AUTO = 0.0  # CoverSettings.resolution: the finest spacing within AUTO_VERTICES (auto_resolution)
 AUTO_VERTICES = 500_000  # the budget of an automatic resolution, cover vertices per input
 AUTO_CELLS_PER_EDGE = 8  # an automatic spacing is never finer than min(depth, falloff) / this
@@ -983,66 +982,6 @@ def _nearest_outward(p, node, links, segments, grid, reach) -> np.ndarray:
         target[w[first]] = q[first]
         which[w[first]] = seg[piece[ok][order][first]]
     return target, which
-
-
-def sky_exposure(
-    vertices, triangles, occluders=(), cells: int = SKY_CELLS, slope: float = 45.0
-) -> np.ndarray:
-    """How open to the sky each vertex is, in [0, 1]: the share of the four nodes of a
-    top-down max-height raster around it (the mesh itself and ``occluders``, (vertices,
-    triangles) pairs; at most ``cells`` cells along the mesh's longer side) where nothing lies
-    above the vertex. Heights within the rise of a ``slope``-degree slope (the steepest that
-    gets snow, below 90) over a cell diagonal count as the vertex's own surface."""
-    return curvature.finish(sky_exposure_steps(vertices, triangles, occluders, cells, slope))
-
-
-_SKY_VERTICES = 1 << 20  # vertices looked up in the sky raster at once
-
-
-def sky_exposure_steps(
-    vertices, triangles, occluders=(), cells: int = SKY_CELLS, slope: float = 45.0
-) -> curvature.Steps:
-    """:func:`sky_exposure` in steps: yields the share done after each chunk of triangles
-    rasterised (the mesh's, then each occluder's) and of vertices looked up (on the thread
-    pool, each chunk its own rows); returns the exposure. The shares count triangles and
-    vertices alike."""
-    index = np.int32 if np.size(vertices) < 3 * 2**31 else np.int64  # as mesh.object_shape
-    v, t = curvature._check_mesh(vertices, triangles, index)
-    if not len(v):
-        return np.zeros(0)
-    occluders = [(np.asarray(ov, dtype=np.float64).reshape(-1, 3), ot) for ov, ot in occluders]
-    occluders = [(ov, ot) for ov, ot in occluders if len(ov) and len(ot)]
-    lo, hi = _bounds(v)
-    scale = max(float(np.max(hi - lo)), float(np.max(np.abs(np.r_[lo, hi]))), 1e-3)
-    step = max(float(np.max(hi[:2] - lo[:2])) / cells, 1e-6 * scale)
-    grid = fit_grid(lo[:2] - step, hi[:2] + step, step)
-    floor = float(lo[2])
-    total = len(t) + sum(len(ot) for _ov, ot in occluders) + len(v)
-    sky = np.full((grid.ny, grid.nx), -np.inf)
-    done = 0
-    for ov, ot in [(v, t), *occluders]:
-        for part in rasterise_max_steps(ov, ot, grid, out=sky, above=floor):
-            yield (done + part * len(ot)) / total
-        done += len(ot)
-    tol = math.tan(math.radians(slope)) * math.hypot(grid.hx, grid.hy) + 1e-6 * scale
-    flat = sky.reshape(-1)
-    open_nodes = np.empty(len(v))
-
-    def looked_up(start: int) -> None:  # a chunk of vertices: its own rows of open_nodes
-        p = v[start : start + _SKY_VERTICES]
-        i = np.clip(np.floor((p[:, 0] - grid.x0) / grid.hx).astype(np.int64), 0, grid.nx - 2)
-        j = np.clip(np.floor((p[:, 1] - grid.y0) / grid.hy).astype(np.int64), 0, grid.ny - 2)
-        node = j * grid.nx + i  # the four nodes around: node, +1, +nx, +nx + 1
-        top = p[:, 2] + tol
-        count = np.zeros(len(p))
-        for offset in (0, 1, grid.nx, grid.nx + 1):
-            count += flat[node + offset] <= top
-        open_nodes[start : start + len(p)] = count / 4.0
-
-    starts = range(0, len(v), _SKY_VERTICES)
-    for start, _ in zip(starts, curvature.in_order(looked_up, starts), strict=True):
-        yield (done + min(start + _SKY_VERTICES, len(v))) / total
-    return open_nodes
 
 
 def join(covers: list[Cover]) -> Cover:
