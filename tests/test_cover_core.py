@@ -518,17 +518,38 @@ def test_the_boundary_has_no_needles(degrees):
 
 
 def test_the_cap_rounds_over_the_top_edge_with_its_depth_showing():
-    """On the box top the snow rises as a quarter sine from the convex edge: half the depth a
-    third of the falloff in (a smoothstep, which paints the edge thin, gives 26 %)."""
+    """On the box top the snow rises as 1 - (1 - s)^2.5 from the convex edge, s the distance
+    over the falloff, evened along the rim (cover._even_band: within 25 % of the depth on
+    this coarse grid, the first rows of nodes lowered the most, 8 % beyond them): 0.6
+    of the depth a third of the falloff in (a smoothstep, which paints the edge thin, gives
+    26 %; a quarter circle 75 %)."""
     turned, ground = _turned_box_on_ground()
     c = cover.build_cover(*turned, FLAT, occluders=[ground])
     inset = _square_distance(c.vertices[:, :2], 17.0, half=0.65)
     f = FLAT.falloff
-    want = FLAT.depth * (cover.LIFT + np.sin(0.5 * np.pi * np.clip(inset / f, 0, 1)))
+    want = FLAT.depth * (cover.LIFT + 1.0 - (1.0 - np.clip(inset / f, 0, 1)) ** 2.5)
     off = np.abs(c.thickness - want)
-    assert np.percentile(off, 99) < 0.02 * FLAT.depth and off.max() < 0.15 * FLAT.depth  # corners
+    assert np.percentile(off, 99) < 0.25 * FLAT.depth and off.max() < 0.4 * FLAT.depth  # corners
+    beyond = inset > 2.5 * FLAT.resolution  # past the first two rows
+    assert np.percentile(off[beyond], 99) < 0.08 * FLAT.depth
     third = np.abs(inset - f / 3) < 0.3 * FLAT.resolution
-    assert third.sum() > 20 and np.all(c.thickness[third] > 0.4 * FLAT.depth)
+    assert third.sum() > 20 and np.all(c.thickness[third] > 0.55 * FLAT.depth)
+
+
+def test_a_30_cm_cap_keeps_04_of_its_depth_3_cm_inside_a_1_m_box_top():
+    """Issue 31's measure, with the default settings (noise off): a pillow rounded with a
+    radius equal to its depth keeps sqrt(1 - 0.9^2) = 0.44 of it 3 cm in; the cap >= 0.4."""
+    cube = box((-0.5, -0.5, 0.0), (0.5, 0.5, 1.0))
+    s = cover.CoverSettings(noise_amplitude=0.0)
+    c = cover.build_cover(*cube, s, occluders=[plane(size=4.0)])
+    inset = 0.5 - np.max(np.abs(c.vertices[:, :2]), axis=1)
+    side = np.min(np.abs(c.vertices[:, :2]), axis=1) < 0.3  # away from the corners
+    rings = np.unique(np.round(inset[side], 6))  # the grid's rows parallel to the edge
+    rings = rings[rings < 0.1]
+    low = [c.thickness[side & (np.abs(inset - r) < 1e-6)].min() for r in rings]
+    assert len(rings) >= 4 and rings[0] == 0.0 and np.all(np.diff(low) > 0)
+    at_3cm = np.interp(0.03, rings, low)  # on the cap's faces between the rows
+    assert at_3cm >= 0.4 * s.depth, at_3cm / s.depth
 
 
 def test_the_ground_snow_meets_the_wall_at_full_depth():
