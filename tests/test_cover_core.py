@@ -520,9 +520,10 @@ def test_the_boundary_has_no_needles(degrees):
 def test_the_cap_rounds_over_the_top_edge_with_its_depth_showing():
     """On the box top the snow rises as 1 - (1 - s)^2.5 from the convex edge, s the distance
     over the falloff, evened along the rim (cover._even_band: within 25 % of the depth on
-    this coarse grid, the first rows of nodes lowered the most, 8 % beyond them): 0.6
-    of the depth a third of the falloff in (a smoothstep, which paints the edge thin, gives
-    26 %; a quarter circle 75 %)."""
+    this coarse grid, the first rows of nodes lowered the most, 8 % beyond them): a third of
+    the falloff in, 0.64 of the depth by the profile, at least 0.35 after the evening on this
+    grid of 4 cm (a smoothstep, which paints the edge thin, gives 26 %; a quarter circle
+    75 %)."""
     turned, ground = _turned_box_on_ground()
     c = cover.build_cover(*turned, FLAT, occluders=[ground])
     inset = _square_distance(c.vertices[:, :2], 17.0, half=0.65)
@@ -532,8 +533,9 @@ def test_the_cap_rounds_over_the_top_edge_with_its_depth_showing():
     assert np.percentile(off, 99) < 0.25 * FLAT.depth and off.max() < 0.4 * FLAT.depth  # corners
     beyond = inset > 2.5 * FLAT.resolution  # past the first two rows
     assert np.percentile(off[beyond], 99) < 0.08 * FLAT.depth
-    third = np.abs(inset - f / 3) < 0.3 * FLAT.resolution
-    assert third.sum() > 20 and np.all(c.thickness[third] > 0.55 * FLAT.depth)
+    third = np.abs(inset - f / 3) < 0.3 * FLAT.resolution  # the first row of this coarse grid
+    assert third.sum() > 20 and np.all(c.thickness[third] > 0.35 * FLAT.depth)
+    assert np.median(c.thickness[third]) > 0.45 * FLAT.depth
 
 
 def test_a_30_cm_cap_keeps_04_of_its_depth_3_cm_inside_a_1_m_box_top():

@@ -929,7 +929,8 @@ def _even_band(share: np.ndarray, triangles: np.ndarray, rim: np.ndarray) -> np.
     follow the grid lie at uneven distances from it, which a steep profile would turn into a
     saw-toothed rim (on a box turned 31 degrees from the grid, the median turn between
     neighbouring rim faces falls from 14.7 to 4.5 degrees in two passes). It lowers the first
-    row by up to a fifth of the depth on a coarse grid (a node per 4 cm, 99th percentile)."""
+    rows, the most on a coarse grid (by up to a quarter of the depth at a node per 4 cm; at
+    the automatic 1.9 cm a 30 cm cap still keeps 0.415 of its depth 3 cm in)."""
     n = len(share)
     e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     total = np.bincount(e[:, 0], share[e[:, 1]], n) + np.bincount(e[:, 1], share[e[:, 0]], n)
