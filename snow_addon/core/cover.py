@@ -497,7 +497,8 @@ def build_cover(
     sheet, nodes, kind, rim = _drop_slivers(sheet, nodes, kind, rim)
     if sky is not None:  # rims against something that rises above the snow: no thinning
         kind[_against_walls(sheet, nodes, kind, sky, settings.depth)] = WALL
-    thin = _edge_profile(sheet, nodes, kind, rim, edge, settings.falloff)
+    slope_tan = np.hypot(*gradient.reshape(2, -1)[:, nodes])
+    thin = _edge_profile(sheet, nodes, kind, rim, edge, settings.falloff, slope_tan, settings.depth)
     x, y = sheet.vertices[:, 0], sheet.vertices[:, 1]
     noise = value_noise(x, y, settings.noise_scale, settings.seed) * settings.noise_amplitude
     noise += top_relief(x, y, settings, resolution)
@@ -719,7 +720,9 @@ def _outline_segments(v, t, above, silhouette, drops, sat, grid, pad, tol):
     """The outline edges (see outline_edges) of the triangles that reach above ``above`` near
     the marked nodes: ((k, 2, 3) endpoints, (k,) convex). silhouette: classes from the normals'
     Z signs. An edge is convex where one of the ``drops`` triangles (None: none) shares it and
-    falls away from it (its third corner below both ends): the surface turns down there."""
+    falls away from it (its third corner below both ends), steeper than EDGE_DROP: the
+    surface turns down there (a box's top edge; a sphere's rim, where the surface curves on
+    past the coverage angle, is not one)."""
     v = np.asarray(v, dtype=np.float64).reshape(-1, 3)
     t = np.asarray(t, dtype=np.int64).reshape(-1, 3)
     if not len(t):
@@ -739,6 +742,8 @@ def _outline_segments(v, t, above, silhouette, drops, sat, grid, pad, tol):
         pairs = np.concatenate([d[:, [0, 1]], d[:, [1, 2]], d[:, [2, 0]]])
         third = v[np.concatenate([d[:, 2], d[:, 0], d[:, 1]]), 2]
         falls = third < np.minimum(v[pairs[:, 0], 2], v[pairs[:, 1], 2]) - tol
+        steep, _ = tilt_cosines(v, d)  # an edge, not a rim the surface curves on over
+        falls &= np.tile(steep < math.cos(math.radians(EDGE_DROP)), 3)
         pairs = np.sort(pairs[falls], axis=1)
         convex = np.isin(e[:, 0] * len(v) + e[:, 1], pairs[:, 0] * len(v) + pairs[:, 1])
     return np.stack((v[e[:, 0]], v[e[:, 1]]), axis=1), convex
@@ -747,6 +752,7 @@ def _outline_segments(v, t, above, silhouette, drops, sat, grid, pad, tol):
 # kinds of sheet vertices: how the snow ends at a boundary vertex (see _edge_profile)
 INSIDE, PLAIN, CONVEX, WALL = 0, 1, 2, 3
 MIN_RIM_ANGLE = 15.0  # degrees: boundary triangles with a sharper corner are needles
+EDGE_DROP = 70.0  # degrees: a face falling away from the snow's edge this steeply makes it convex
 
 
 def _snap_boundary(cover: Cover, nodes, links, gradient, outlines, tol):
@@ -891,33 +897,85 @@ def _against_walls(sheet: Cover, nodes, kind, sky, depth: float) -> np.ndarray:
     return rim[high >= sheet.base[rim] + depth]
 
 
-def _edge_profile(sheet: Cover, nodes, kind, e, edge, falloff: float) -> np.ndarray:
+def _edge_profile(sheet: Cover, nodes, kind, e, edge, falloff: float, slope=None, depth=0.0):
     """Share (0-1) of the depth at each vertex: a smoothstep from PLAIN boundary edges (the
-    snow thins out where the surface turns too steep or the mesh ends), a quarter ellipse from
+    snow thins out where the surface turns too steep or the mesh ends), a rounding from
     CONVEX ones (it rounds over an edge the surface drops away from, its full height showing
     from the side), nothing at a WALL (it lies against it); over ``falloff``. An edge takes the
-    lower kind of its two ends (``e``: the boundary edges; ``edge``: the grid's edge nodes)."""
+    lower kind of its two ends (``e``: the boundary edges; ``edge``: the grid's edge nodes).
+    ``slope`` (per vertex, the surface's tan of its slope; None: flat) and ``depth`` widen a
+    PLAIN edge's thinning on a slope (plain_falloff): a mound's side is no steeper there."""
     ends = np.minimum(kind[e[:, 0]], kind[e[:, 1]])
     share = np.ones(len(sheet.vertices))
     for which, profile in ((PLAIN, thinning), (CONVEX, rounding)):
         edges = e[ends == which]
         if not len(edges):
             continue
-        distance = _boundary_distance(sheet, nodes, falloff, edges)
+        rim = np.unique(edges)
+        sloped = which == PLAIN and slope is not None and falloff > 0
+        sloped = sloped and float(np.max(slope[rim])) > 1e-3  # else: the falloff everywhere
+        reach = MAX_WIDEN * falloff if sloped else falloff
+        distance = _boundary_distance(sheet, nodes, reach, edges)
         if distance is None:  # too many boundary pieces for exact distances: the grid's EDT
             marks = np.zeros(sheet.grid.size, dtype=bool)
             marks[nodes[np.unique(edges)]] = True
             marks = marks.reshape(edge.shape) & edge
-            distance = edge_distance(marks, sheet.grid, falloff).reshape(-1)[nodes]
-            distance[np.unique(edges)] = 0.0
+            distance = edge_distance(marks, sheet.grid, reach).reshape(-1)[nodes]
+            distance[rim] = 0.0
+        width = falloff
+        if sloped:
+            rim_slope = _rim_values(slope, rim, sheet, reach, distance < reach)
+            width = plain_falloff(falloff, depth, np.maximum(slope, rim_slope))
         if falloff > 0:
-            values = profile(distance, falloff)
+            values = profile(distance, width)
             for _ in range(EVEN_PASSES if which == CONVEX else 0):  # steep at the rim
                 values = _even_band(values, sheet.triangles, np.unique(edges))
             np.minimum(share, values, out=share)
         else:
             np.minimum(share, (distance > 0).astype(np.float64), out=share)
     return share
+
+
+#: degrees: the steepest side a snow cap's thinning edge keeps on a slope (fresh, cohesive
+#: snow stands steeper than loose snow's natural slope angle of about 39 to 53 degrees, but
+#: a mound on a curved top does not stand on it like a hat; on flat ground the edge is the
+#: falloff's own, 1.5 depth per falloff)
+MAX_SIDE = 60.0
+MAX_WIDEN = 4.0  # times the falloff: the widest a slope makes a plain edge's thinning
+
+
+def _rim_values(values, rim, sheet: Cover, reach: float, band: np.ndarray) -> np.ndarray:
+    """Per vertex, the largest of ``values`` at the ``rim`` vertices within ``reach`` (in rings
+    of grid spacings over the sheet's edges between ``band`` vertices; 0 beyond): a thinning
+    band takes one width across, that of its rim, so its profile is not steepened by a width
+    that changes inward."""
+    out = np.zeros(len(values))
+    out[rim] = values[rim]
+    t = sheet.triangles
+    t = t[band[t].all(axis=1)]
+    e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    e = np.concatenate([e, e[:, ::-1]])
+    for _ in range(min(math.ceil(reach / sheet.spacing), MAX_RINGS)):
+        grown = out.copy()
+        np.maximum.at(grown, e[:, 0], out[e[:, 1]])
+        if np.array_equal(grown, out):
+            break
+        out = grown
+    return out
+
+
+MAX_RINGS = 64  # _rim_values's passes at most
+
+
+def plain_falloff(falloff: float, depth: float, slope: np.ndarray) -> np.ndarray:
+    """The thinning width per vertex of a PLAIN edge: ``falloff`` plus what keeps the snow's
+    side (the surface's own slope ``slope``, tan, plus the smoothstep's steepest rise, 1.5
+    depth per width) as far under MAX_SIDE as on flat ground: 1.5 depth (1 / (tan MAX_SIDE -
+    slope) - 1 / tan MAX_SIDE), at most MAX_WIDEN times the falloff. Exactly ``falloff`` on
+    flat ground."""
+    limit = math.tan(math.radians(MAX_SIDE))
+    room = np.maximum(limit - np.asarray(slope, dtype=np.float64), 1e-3)
+    return np.minimum(falloff + 1.5 * depth * (1.0 / room - 1.0 / limit), MAX_WIDEN * falloff)
 
 
 EVEN_PASSES = 2  # _even_band passes over the rounding band of convex edges
