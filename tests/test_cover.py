@@ -516,3 +516,23 @@ def test_auto_resolution_is_the_default_and_says_what_it_chose(addon, capfd):
     assert floor * (1 - 1 / 50) <= float(got.group(1)) <= floor  # 1 m in 54 cells of <= f/8
     v, _ = _arrays(next(o for o in _covers() if o.name.startswith("Cube")))
     assert len(v) < core.AUTO_VERTICES
+
+
+def test_a_cap_on_a_subdivided_suzanne_is_a_mound_not_a_hat(addon):
+    """Issue 31: Add Snow Cover on a Suzanne with a Subdivision Surface modifier (the shape
+    after it, as shown): <= 5 % of the cap's outer surface steeper than 70 degrees (10 % was
+    measured before), the side of a mound, and no sliver triangles."""
+    from test_cover_caps import min_angles, steeper_share
+
+    bpy.ops.mesh.primitive_monkey_add(size=2.0)
+    head = bpy.context.active_object
+    head.modifiers.new("Subdivision", "SUBSURF").levels = 2
+    _select(head)
+    assert bpy.ops.snow.add_cover() == {"FINISHED"}
+    (cap,) = [o for o in bpy.data.objects if cover.is_cover(o)]
+    v = mesh.read_vertices(cap.data)
+    m = np.array(cap.matrix_world)
+    made = core.Cover(v @ m[:3, :3].T + m[:3, 3], mesh.read_triangles(cap.data), v[:, 2], None)
+    assert len(v) > 1000
+    assert steeper_share(made, 70.0) <= 0.05
+    assert np.percentile(min_angles(made), 0.5) > core.MIN_RIM_ANGLE - 1.0
