@@ -19,6 +19,7 @@ from .blender import scene as snow_scene
 from .blender import tracks as blender_tracks
 from .blender.materials import is_snow_material, object_snow_material, snow_materials
 from .core import curvature as snow_curvature
+from .core import ground as snow_ground
 from .core import names, params
 from .core import tracks as snow_tracks
 
@@ -357,7 +358,7 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                     depsgraph = context.evaluated_depsgraph_get()
                     smoothing = self.coverage_smoothing or scene.snow_cover.depth
                     steps = coverage.coverage_steps(
-                        applied, depsgraph, self.coverage_mask, smoothing
+                        applied, depsgraph, self.coverage_mask, smoothing, self._terms(scene)
                     )
                     masks, snow_ground = yield from snow_curvature.scaled(
                         steps, _APPLY_MATERIAL, 1.0
@@ -392,6 +393,23 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
         self.report({"INFO"}, f"Snow applied to {done} object(s){summary}")
         _report_lines(self, skipped, notes)
         return {"FINISHED"}
+
+    def _terms(self, scene) -> snow_ground.Terms:
+        """The coverage's terrain terms from the operator's settings, the scene's sun (towards
+        it: the sun object's +Z; none: straight up) and the cover's wind direction and seed."""
+        sun = scene.snow_illumination.sun
+        toward = tuple(sun.matrix_world.to_3x3().col[2]) if sun is not None else (0, 0, 1)
+        return snow_ground.Terms(
+            snowline=self.snowline,
+            altitude=self.snowline_altitude,
+            band=self.snowline_band,
+            seed=scene.snow_cover.seed,
+            aspect=self.sun_aspect,
+            sun=toward,
+            wind=self.wind_exposure,
+            wind_direction=math.degrees(scene.snow_cover.wind_direction),
+            reach=self.wind_reach,
+        )
 
     def _coverage(self) -> bool:
         """Snow Coverage over the objects' own materials (else Replace or Keep Base Color)."""

@@ -180,6 +180,9 @@ class SNOW_PT_apply(_SubPanel, bpy.types.Panel):
         sub.prop(settings, "coverage_softness")
         sub.prop(settings, "slope_holding")
         sub.prop(settings, "coverage_smoothing")
+        for key in ("snowline", "snowline_altitude", "snowline_band", "sun_aspect",
+                    "wind_exposure", "wind_reach"):  # fmt: skip
+            sub.prop(settings, key)
         sub.prop(settings, "coverage_mask")
         col.prop(settings, "follow_animation")
         col.operator("snow.apply", icon="MATERIAL")

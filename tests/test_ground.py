@@ -167,4 +167,4 @@ def test_bad_input_is_named_or_clamped():
     assert np.allclose(flat.up[np.isfinite(flat.top)], 1.0)
     edge_on = np.array([[0, 0, 0], [1, 0, 0], [1, 0, 1.0]])  # nothing seen from above
     empty = _ground([(edge_on, np.array([[0, 1, 2]]))], 0.3, cells=16)
-    assert np.all(ground.pixels(empty)[..., 3] == 0.0)  # as off the grid: nothing shelters
+    assert np.all(ground.pixels(empty)[..., 1] == 0.0)  # as off the grid: nothing shelters

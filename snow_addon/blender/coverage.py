@@ -6,12 +6,14 @@ Where snow lies is read per area, in world space, from the scene's snow ground
 object with snow, made from the evaluated shapes (after modifiers) of everything visible,
 linked duplicates and instances included. The mix factor at a shaded point is
 
-    open x edge(up) x holding(up) x wall(true normal) x names.ATTR_COVERAGE
+    open x terms x edge(up) x holding(up) x wall(true normal) x names.ATTR_COVERAGE
 
 - open: 0 where the point lies under the ground's top at its (x, y) (under a table, a roof,
   an overhang), 1 on the top, whatever the mesh's vertex count (a floor of one quad too);
 - up: the cosine of the slope of the top smoothed over the smoothing length (snow fills the
   roughness it buries); off the image, the true normal's;
+- terms: the terrain terms (core.ground.with_terms: snowline, sun-facing slopes, wind
+  exposure), each a strength that can be 0, in world metres;
 - edge: 1 up to ``angle - softness / 2`` from straight up, 0 beyond ``angle + softness / 2``,
   a smoothstep of the cosine between; ``angle`` is the cover's Coverage Angle, ``softness``
   core.fields.COVERAGE_SOFTNESS unless Apply Snow's Edge Softness says otherwise;
@@ -42,7 +44,7 @@ from ..core import curvature, fields, ground, names
 from . import compat, materials, mesh, shader
 from .cover import GEOMETRY_TYPES, is_cover
 
-REVISION = 2  # of the mix inside a material (names.COVERAGE_TAG)
+REVISION = 3  # of the mix inside a material (names.COVERAGE_TAG)
 ANGLE = "Angle"  # group inputs (radians)
 SOFTNESS = "Softness"
 HOLDING = "Slope Holding"  # group input (0: off, 1: core.ground.holding)
@@ -50,6 +52,7 @@ DEFAULT_ANGLE = math.radians(core.CoverSettings().angle)
 DEFAULT_SOFTNESS = math.radians(fields.COVERAGE_SOFTNESS)
 DEFAULT_HOLDING = 1.0
 DEFAULT_SMOOTHING = core.CoverSettings().depth  # scene units: the snow's depth
+NO_TERMS = ground.Terms()  # every terrain term off
 GROUND_NODE = "Ground"  # the group's image node (names.GROUND_IMAGE_NAME)
 GROUND_MAP = "Ground Map"  # world XY -> the image's UV: position x Scale + Offset
 
@@ -120,7 +123,12 @@ def _build(group: bpy.types.ShaderNodeTree) -> None:
     channels = nodes.new("ShaderNodeSeparateColor")
     links.new(image.outputs["Color"], channels.inputs[0])
     top, smooth_up, tol = (channels.outputs[k] for k in ("Red", "Green", "Blue"))
-    inside = image.outputs["Alpha"]
+    inside = math_node("MULTIPLY", smooth_up, ground.INSIDE_GAIN, True)  # G > 0: on the ground
+    terms = math_node(
+        "SUBTRACT",
+        1.0,
+        math_node("MULTIPLY", inside, math_node("SUBTRACT", 1.0, image.outputs["Alpha"])),
+    )
     z, true_up = z_of(geometry.outputs["Position"]), z_of(geometry.outputs["True Normal"])
     # open: clamp((z - top + 2 tol) / max(tol, eps)) on the image, 1 off it
     below = math_node("ADD", math_node("SUBTRACT", z, top), math_node("MULTIPLY", tol, 2.0))
@@ -149,7 +157,7 @@ def _build(group: bpy.types.ShaderNodeTree) -> None:
     sky = nodes.new("ShaderNodeAttribute")
     sky.attribute_type, sky.attribute_name = "GEOMETRY", names.ATTR_COVERAGE
     factor = sky.outputs["Fac"]
-    for term in (open_, edge, hold, wall):
+    for term in (open_, terms, edge, hold, wall):
         factor = math_node("MULTIPLY", factor, term)
     mix = nodes.new("ShaderNodeMixShader")
     links.new(factor, mix.inputs[0])
@@ -313,19 +321,20 @@ def _with_snow(owner) -> bool:
     return attributes is not None and names.ATTR_COVERAGE in attributes
 
 
-def coverage(objects, depsgraph, mask_name: str = "", smoothing: float = DEFAULT_SMOOTHING):
+def coverage(objects, depsgraph, mask_name="", smoothing=DEFAULT_SMOOTHING, terms=NO_TERMS):
     """:func:`coverage_steps` in one go: (masks, ground)."""
-    return curvature.finish(coverage_steps(objects, depsgraph, mask_name, smoothing))
+    return curvature.finish(coverage_steps(objects, depsgraph, mask_name, smoothing, terms))
 
 
 _READ_SHARE = 0.3  # of coverage_steps's progress: reading the scene's shapes
 
 
-def coverage_steps(objects, depsgraph, mask_name: str = "", smoothing=DEFAULT_SMOOTHING):
+def coverage_steps(objects, depsgraph, mask_name="", smoothing=DEFAULT_SMOOTHING, terms=NO_TERMS):
     """What Apply Snow's coverage writes, computed in steps (nothing is written): returns
     ({mesh: (n,) names.ATTR_COVERAGE values, the painted ``mask_name`` or ones}, the
     core.ground.Ground of the scene over the XY extent of ``objects`` and of the objects snow
-    was applied to before, smoothed over ``smoothing`` scene units). Yields the share done
+    was applied to before, smoothed over ``smoothing`` scene units, with the terrain ``terms``,
+    core.ground.Terms). Yields the share done
     after each piece of geometry read and each chunk rasterised. A ValueError names what to
     change."""
     objects = list(objects)
@@ -361,7 +370,7 @@ def coverage_steps(objects, depsgraph, mask_name: str = "", smoothing=DEFAULT_SM
         for part in core.rasterise_max_steps(v, t, grid, out=top):
             yield _READ_SHARE + (1.0 - _READ_SHARE) * (done + part * len(t)) / total
         done += len(t)
-    return masks, ground.build(grid, top, smoothing)
+    return masks, ground.with_terms(ground.build(grid, top, smoothing), terms)
 
 
 def apply_coverage(
@@ -371,11 +380,12 @@ def apply_coverage(
     mask_name="",
     *edge: float,
     smoothing: float = DEFAULT_SMOOTHING,
+    terms: ground.Terms = NO_TERMS,
 ) -> dict:
     """coverage then write_coverage (``edge``: their angle, softness in degrees and slope
     holding): everything is computed before anything is written, so a ValueError changes
     nothing."""
-    masks, snow_ground = coverage(objects, depsgraph, mask_name, smoothing)
+    masks, snow_ground = coverage(objects, depsgraph, mask_name, smoothing, terms)
     return write_coverage(objects, masks, snow_ground, template, *edge)
 
 

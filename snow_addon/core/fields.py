@@ -161,6 +161,20 @@ APPLY_FIELDS = (
          f"slopes up to {ground.FULL_HOLD:g} degrees, none beyond {ground.NO_HOLD:g} (McClung "
          "and Schaerer), on top of the Coverage Angle (0: off)", None,
          default=1.0, min=0.0, max=1.0),
+    _row("snowline", "Snowline", "No snow below the Snowline Altitude, a soft, noisy band "
+         "across it (0: off)", None, default=0.0, min=0.0, max=1.0),
+    _row("snowline_altitude", "Snowline Altitude", "World height of the snowline's middle",
+         None, default=0.0, soft_min=-100.0, soft_max=3000.0, **_LENGTH),
+    _row("snowline_band", "Snowline Band", "Height of the soft band across the snowline "
+         "(and the size of its noise)", None, default=1.0, min=0.0, soft_max=100.0,
+         **_LENGTH),
+    _row("sun_aspect", "Sun Aspect", "Slopes facing the scene's Sun lose their snow first "
+         "(0: off)", None, default=0.0, min=0.0, max=1.0),
+    _row("wind_exposure", "Wind Exposure", "Windward ridges scoured bare (Winstral's shelter "
+         "index over Wind Reach upwind, the cover's Wind Direction; 0: off)", None,
+         default=0.0, min=0.0, max=1.0),
+    _row("wind_reach", "Wind Reach", "How far upwind the wind exposure looks for shelter",
+         None, default=20.0, min=0.0, soft_max=200.0, **_LENGTH),
     _row("coverage_mask", "Coverage Mask", "Optional point attribute (float or colour, 0 to 1) "
          "painted on the meshes: the snow coverage is multiplied by it", None, default=""),
     _row("follow_animation", "Follow Animation", "Keep curvature and coverage current as the "

@@ -39,6 +39,7 @@ WALL_FULL, WALL_NONE = 75.0, 85.0  # degrees: true faces this steep are walls (n
 CELLS = 1024  # grid nodes along the longer side of the scene's snow at most
 MIN_CELL = 1e-3  # metres: the finest node spacing (a tiny object gets no finer grid)
 TOLERANCE = 1.5  # times the largest step to a linked neighbour: a node's own relief
+INSIDE_GAIN = 1e3  # the shader's "on the ground": min(G x this, 1) (G = up > 0 there)
 MIN_TOLERANCE = 1e-6  # metres: the shader's divisor where a node has none
 EMPTY_DROP = 1.0  # metres below the lowest top: the top written where nothing lies
 
@@ -47,13 +48,17 @@ EMPTY_DROP = 1.0  # metres below the lowest top: the top written where nothing l
 class Ground:
     """A scene's snow ground on ``grid`` (arrays (ny, nx), index [j, i]): ``top`` (m, -inf
     where nothing lies), ``up`` (cosine of the smoothed slope, NaN where nothing lies),
-    ``tolerance`` (m, 0 where nothing lies) and the ``smoothing`` length used (m)."""
+    ``tolerance`` (m, 0 where nothing lies), the ``smoothing`` length used (m) and the
+    terrain ``terms`` (:func:`with_terms`)."""
 
     grid: cover.Grid
     top: np.ndarray
     up: np.ndarray
     tolerance: np.ndarray
     smoothing: float
+    terms: np.ndarray | None = None  # (ny, nx) the terrain terms' factor in [0, 1]; None: 1
+    smooth: np.ndarray | None = None  # (ny, nx) the smoothed top (m, NaN where nothing lies)
+    gradient: np.ndarray | None = None  # (2, ny, nx) its dz/dx, dz/dy (0 where nothing lies)
 
 
 def fit(lo, hi, smoothing: float, cells: int = CELLS) -> cover.Grid:
@@ -91,6 +96,7 @@ def build(grid: cover.Grid, top: np.ndarray, smoothing: float) -> Ground:
     )
     gx, gy = cover._gradient(smooth, links, grid)
     up = np.where(valid, 1.0 / np.sqrt(1.0 + gx * gx + gy * gy), np.nan)
+    slope = np.stack((np.where(valid, gx, 0.0), np.where(valid, gy, 0.0)))
     ny, nx = top.shape
     here = np.where(valid, top, 0.0)
     pad = np.pad(here, 1)
@@ -100,7 +106,7 @@ def build(grid: cover.Grid, top: np.ndarray, smoothing: float) -> Ground:
         other = pad[1 + dj : 1 + dj + ny, 1 + di : 1 + di + nx]
         step = np.maximum(step, np.where(surface[k], np.abs(other - here), 0.0))
     tolerance = np.where(valid, TOLERANCE * step + eps, 0.0)
-    return Ground(grid, top, up, tolerance, smoothing)
+    return Ground(grid, top, up, tolerance, smoothing, None, np.where(valid, smooth, np.nan), slope)
 
 
 def smoothstep(edge0, edge1, x):
@@ -152,15 +158,17 @@ def coverage_at(
 ) -> np.ndarray:
     """The snow fraction at world ``points`` (n, 3) of faces whose true normal has z
     ``true_up``, as the coverage shader computes it (the user's edge ``angle``, ``softness``
-    in degrees, the holding ``strength``): open x edge(up) x holding(up) x wall(true_up). Off
-    the grid ``up`` is the true normal's and nothing shelters."""
+    in degrees, the holding ``strength``): open x terms x edge(up) x holding(up) x
+    wall(true_up). Off the grid ``up`` is the true normal's and nothing shelters."""
     s = sample(ground, np.asarray(points, dtype=np.float64)[:, :2])
-    top, up, tol, inside = s[:, 0], s[:, 1], s[:, 2], s[:, 3]
+    top, up, tol, terms = s[:, 0], s[:, 1], s[:, 2], s[:, 3]
+    inside = np.clip(up * INSIDE_GAIN, 0.0, 1.0)
     z = np.asarray(points, dtype=np.float64)[:, 2]
     shelter = np.clip((z - top + 2.0 * tol) / np.maximum(tol, MIN_TOLERANCE), 0.0, 1.0)
-    open_ = 1.0 - inside + inside * shelter
+    open_ = 1.0 - inside * (1.0 - shelter)
+    terms = 1.0 - inside * (1.0 - terms)
     up = inside * up + (1.0 - inside) * np.asarray(true_up, dtype=np.float64)
-    return open_ * edge(up, angle, softness) * holding(up, strength) * wall(true_up)
+    return open_ * terms * edge(up, angle, softness) * holding(up, strength) * wall(true_up)
 
 
 def wall(true_up):
@@ -171,13 +179,114 @@ def wall(true_up):
 def pixels(ground: Ground) -> np.ndarray:
     """The image the coverage shader reads, (ny, nx, 4) float32, pixel [j, i] at node (i, j):
     R the top (EMPTY_DROP below the lowest where nothing lies), G ``up`` (1 where nothing
-    lies), B the tolerance (0 where nothing lies), A 1 on the grid (0 outside it, by Clip,
-    and where nothing lies anywhere)."""
+    lies; 0 outside the grid, by Clip, and everywhere where nothing lies at all: G > 0 is
+    "on the ground"), B the tolerance (0 where nothing lies), A the terrain terms' factor."""
     valid = np.isfinite(ground.top)
     floor = float(np.min(ground.top[valid])) - EMPTY_DROP if valid.any() else 0.0
     out = np.empty((*ground.top.shape, 4), dtype=np.float32)
     out[..., 0] = np.where(valid, ground.top, floor)
     out[..., 1] = np.where(valid, ground.up, 1.0)
     out[..., 2] = ground.tolerance
-    out[..., 3] = 1.0 if valid.any() else 0.0  # nothing at all: as off the grid
+    out[..., 3] = 1.0 if ground.terms is None else ground.terms
+    if not valid.any():  # nothing at all: as off the grid
+        out[..., 1] = 0.0
     return out
+
+
+# -- terrain terms ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Terms:
+    """The terrain terms of Apply Snow's coverage, each a strength in [0, 1] (0: off), lengths
+    in world metres (scene units), directions in world space."""
+
+    snowline: float = 0.0  # strength: no snow below the snowline altitude
+    altitude: float = 0.0  # m: the snowline's middle
+    band: float = 1.0  # m: the soft band across it (and the size of its noise)
+    seed: int = 0  # of the band's noise
+    aspect: float = 0.0  # strength: slopes facing the sun lose snow first
+    sun: tuple = (0.0, 0.0, 1.0)  # towards the sun
+    wind: float = 0.0  # strength: windward ridges scoured, lee slopes loaded (Sx)
+    wind_direction: float = 0.0  # degrees counter-clockwise from +X: where the wind blows to
+    reach: float = 20.0  # m: how far upwind Sx looks
+
+    def off(self) -> bool:
+        return self.snowline <= 0.0 and self.aspect <= 0.0 and self.wind <= 0.0
+
+
+SX_SCOUR = 15.0  # degrees of Sx (exposed, < 0) at which a ridge is bare (full strength)
+SX_SAMPLES = 48  # upwind distances sampled for Sx, spaced geometrically from a cell to reach
+ASPECT_BARE = 0.5  # extra sun (n.l - l_z) at which a slope facing the sun is bare
+
+
+def snowline(ground: Ground, terms: Terms) -> np.ndarray:
+    """Share of snow by altitude: a smoothstep over ``band`` metres centred on the snowline
+    ``altitude``, the altitude of each node moved by value noise of the band's size (up to
+    half the band) so the line is not a contour: snow lies above it."""
+    x, y = ground.grid.xy()
+    half = 0.5 * terms.band
+    if half <= 0.0:
+        return (ground.top >= terms.altitude).astype(np.float64)
+    noise = cover.value_noise(x, y, terms.band, terms.seed) * half
+    return smoothstep(terms.altitude - half, terms.altitude + half, ground.top + noise)
+
+
+def sun_facing(ground: Ground, sun) -> np.ndarray:
+    """How much more sun each node's smoothed surface gets than flat ground, n.l - l_z
+    (cosines, 0 for flat ground and slopes facing away), l the unit vector towards ``sun``."""
+    light = np.asarray(sun, dtype=np.float64)
+    light = light / max(float(np.linalg.norm(light)), 1e-12)
+    gx, gy = ground.gradient
+    n = np.stack((-gx, -gy, np.ones_like(gx)))
+    n /= np.linalg.norm(n, axis=0)
+    return np.maximum(np.einsum("k,kij->ij", light, n) - light[2], 0.0)
+
+
+def shelter_index(ground: Ground, wind_direction: float, reach: float) -> np.ndarray:
+    """Winstral, Elder and Davis's (2002) upwind shelter index Sx (degrees) of the smoothed
+    top: the largest angle up to the terrain upwind within ``reach`` metres, max over d of
+    atan((z(x - d w) - z(x)) / d), w the unit wind direction (``wind_direction`` degrees
+    counter-clockwise from +X, where the wind blows to). > 0: sheltered (a lee slope, behind
+    a ridge), < 0: exposed (a windward ridge). Off the grid and over holes nothing counts."""
+    g = ground.grid
+    a = math.radians(wind_direction)
+    wx, wy = math.cos(a), math.sin(a)
+    z = ground.smooth
+    x, y = g.xy()
+    step = max(g.hx, g.hy)
+    out = np.full(z.shape, -90.0)
+    for d in np.geomspace(step, max(reach, step), SX_SAMPLES):
+        u = (x - d * wx - g.x0) / g.hx
+        v = (y - d * wy - g.y0) / g.hy
+        i0, j0 = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
+        fu, fv = u - i0, v - j0
+        ok = (i0 >= 0) & (i0 < g.nx - 1) & (j0 >= 0) & (j0 < g.ny - 1)
+        i0, j0 = np.clip(i0, 0, g.nx - 2), np.clip(j0, 0, g.ny - 2)
+        up = (z[j0, i0] * (1 - fu) + z[j0, i0 + 1] * fu) * (1 - fv)
+        up += (z[j0 + 1, i0] * (1 - fu) + z[j0 + 1, i0 + 1] * fu) * fv
+        with np.errstate(invalid="ignore"):
+            angle = np.degrees(np.arctan((up - z) / d))
+        np.fmax(out, np.where(ok, angle, np.nan), out=out)
+    return np.where(np.isfinite(z), out, 0.0)
+
+
+def with_terms(ground: Ground, terms: Terms) -> Ground:
+    """``ground`` with the factor of the terrain terms (each 1 - strength x (1 - its share)):
+    the snowline's, the sun-facing slopes' (bare at ASPECT_BARE extra sun) and the wind's
+    (windward ridges bare at an Sx of -SX_SCOUR; lee slopes keep full snow: with the slope
+    holding they hold more, up to the edge's own limit)."""
+    if terms.off():
+        return ground
+    factor = np.ones(ground.top.shape)
+    if terms.snowline > 0.0:
+        factor *= 1.0 - terms.snowline * (1.0 - snowline(ground, terms))
+    if terms.aspect > 0.0:
+        bare = smoothstep(0.0, ASPECT_BARE, sun_facing(ground, terms.sun))
+        factor *= 1.0 - terms.aspect * bare
+    if terms.wind > 0.0:
+        sx = shelter_index(ground, terms.wind_direction, terms.reach)
+        factor *= 1.0 - terms.wind * smoothstep(0.0, SX_SCOUR, -sx)
+    factor = np.where(np.isfinite(ground.top), factor, 1.0)
+    return Ground(ground.grid, ground.top, ground.up, ground.tolerance, ground.smoothing,
+                  factor, ground.smooth, ground.gradient)  # fmt: skip
