@@ -168,3 +168,74 @@ def test_bad_input_is_named_or_clamped():
     edge_on = np.array([[0, 0, 0], [1, 0, 0], [1, 0, 1.0]])  # nothing seen from above
     empty = _ground([(edge_on, np.array([[0, 1, 2]]))], 0.3, cells=16)
     assert np.all(ground.pixels(empty)[..., 1] == 0.0)  # as off the grid: nothing shelters
+
+
+# -- terrain terms ----------------------------------------------------------------------------
+
+
+def _ramp_ground(slope_x, size=40.0, cells=200, smoothing=0.0, shape=None):
+    """A square height field z = shape(x, y) (default slope_x * x) as a ground."""
+    n = cells
+    axis = np.linspace(-size / 2, size / 2, n)
+    xx, yy = np.meshgrid(axis, axis)
+    z = slope_x * xx if shape is None else shape(xx, yy)
+    v = np.column_stack((xx.ravel(), yy.ravel(), z.ravel()))
+    return _ground([(v, terrain.grid_triangles(n))], smoothing, cells=cells)
+
+
+def test_the_snowline_is_soft_noisy_and_at_its_altitude():
+    """A ramp rising 0.25 m per m: no snow a band below the snowline altitude (noise within
+    half a band), all of it a band above, and the 0.5 crossing wanders (the noise) but stays
+    within half a band of it; strength 0 is off."""
+    g = _ramp_ground(0.25)
+    terms = ground.Terms(snowline=1.0, altitude=1.0, band=2.0, seed=3)
+    f = ground.with_terms(g, terms).terms
+    z = np.where(np.isfinite(g.top), g.top, np.nan)
+    assert np.all(f[z < 1.0 - 2.0] == 0.0) and np.all(f[z > 1.0 + 2.0] == 1.0)
+    crossing = np.abs(f - 0.5) < 0.1
+    assert crossing.sum() > 50 and np.all(np.abs(z[crossing] - 1.0) <= 1.0 + 1e-9)
+    assert np.std(z[crossing]) > 0.1  # not a contour line
+    assert ground.with_terms(g, ground.Terms(altitude=1.0)).terms is None
+
+
+def test_the_shelter_index_is_winstrals_angle_behind_a_wall_and_on_a_ridge():
+    """Sx (Winstral et al. 2002) against geometry: d metres behind (downwind of) a 2 m wall
+    the largest upwind angle is atan(2 / d); on the crest of a straight ridge of slope s every
+    upwind point lies atan(s) below: Sx = -atan(s)."""
+    wall = lambda x, y: np.where((x >= -2.0) & (x <= 0.0), 2.0, 0.0)  # noqa: E731
+    g = _ramp_ground(0.0, size=40.0, cells=401, shape=wall)
+    sx = ground.shelter_index(g, 0.0, 20.0)  # the wind blows to +x
+    xx, yy = g.grid.xy()
+    for d in (2.0, 4.0, 8.0):
+        at = (np.abs(xx - d) < 0.5 * g.grid.hx) & (np.abs(yy) < 5.0)
+        want = math.degrees(math.atan(2.0 / d))
+        assert at.sum() > 10 and np.all(np.abs(sx[at] - want) < 3.0), (d, sx[at].mean(), want)
+    ridge = lambda x, y: 5.0 - 0.5 * np.abs(x)  # noqa: E731
+    g = _ramp_ground(0.0, size=40.0, cells=401, shape=ridge)
+    sx = ground.shelter_index(g, 0.0, 10.0)
+    xx, yy = g.grid.xy()
+    crest = (xx <= 0.0) & (xx > -g.grid.hx) & (np.abs(yy) < 5.0)  # at the crest, windward
+    assert np.all(np.abs(sx[crest] + math.degrees(math.atan(0.5))) < 1.0)
+    scoured = ground.with_terms(g, ground.Terms(wind=1.0, reach=10.0)).terms
+    lee = (np.abs(xx - 5.0) < 0.5) & (np.abs(yy) < 5.0)
+    assert np.all(scoured[crest] < 0.1) and np.all(scoured[lee] == 1.0)
+
+
+def test_slopes_facing_the_sun_get_more_sun_by_their_cosine():
+    """A ridge with 30 degree flanks, the sun 20 degrees high to the +x side: the flank that
+    faces it gets sin(30) cos(20) + cos(30) sin(20) - sin(20) more than flat ground, the one
+    facing away none; with Sun Aspect 1 the sunny flank loses its snow."""
+    s = math.tan(math.radians(30.0))
+    g = _ramp_ground(0.0, size=20.0, cells=201, shape=lambda x, y: 5.0 - s * np.abs(x))
+    e = math.radians(20.0)
+    sun = (math.cos(e), 0.0, math.sin(e))
+    got = ground.sun_facing(g, sun)
+    xx, yy = g.grid.xy()
+    inner = np.abs(yy) < 8.0
+    sunny, shady = inner & (xx > 2.0) & (xx < 8.0), inner & (xx < -2.0) & (xx > -8.0)
+    th = math.radians(30.0)
+    want = math.sin(th) * math.cos(e) + math.cos(th) * math.sin(e) - math.sin(e)
+    np.testing.assert_allclose(got[sunny], want, atol=1e-6)
+    assert np.all(got[shady] == 0.0)
+    f = ground.with_terms(g, ground.Terms(aspect=1.0, sun=sun)).terms
+    assert np.all(f[sunny] < 0.2) and np.all(f[shady] == 1.0)

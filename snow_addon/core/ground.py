@@ -216,7 +216,7 @@ class Terms:
 
 
 SX_SCOUR = 15.0  # degrees of Sx (exposed, < 0) at which a ridge is bare (full strength)
-SX_SAMPLES = 48  # upwind distances sampled for Sx, spaced geometrically from a cell to reach
+SX_SAMPLES = 96  # upwind distances sampled for Sx, spaced geometrically from a cell to reach
 ASPECT_BARE = 0.5  # extra sun (n.l - l_z) at which a slope facing the sun is bare
 
 
