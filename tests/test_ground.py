@@ -203,7 +203,7 @@ def test_the_shelter_index_is_winstrals_angle_behind_a_wall_and_on_a_ridge():
     the largest upwind angle is atan(2 / d); on the crest of a straight ridge of slope s every
     upwind point lies atan(s) below: Sx = -atan(s)."""
     wall = lambda x, y: np.where((x >= -2.0) & (x <= 0.0), 2.0, 0.0)  # noqa: E731
-    g = _ramp_ground(0.0, size=40.0, cells=401, shape=wall)
+    g = _ramp_ground(0.0, size=40.0, cells=241, shape=wall)  # <= SX_CELLS: Sx on the nodes
     sx = ground.shelter_index(g, 0.0, 20.0)  # the wind blows to +x
     xx, yy = g.grid.xy()
     for d in (2.0, 4.0, 8.0):
@@ -211,7 +211,7 @@ def test_the_shelter_index_is_winstrals_angle_behind_a_wall_and_on_a_ridge():
         want = math.degrees(math.atan(2.0 / d))
         assert at.sum() > 10 and np.all(np.abs(sx[at] - want) < 3.0), (d, sx[at].mean(), want)
     ridge = lambda x, y: 5.0 - 0.5 * np.abs(x)  # noqa: E731
-    g = _ramp_ground(0.0, size=40.0, cells=401, shape=ridge)
+    g = _ramp_ground(0.0, size=40.0, cells=241, shape=ridge)
     sx = ground.shelter_index(g, 0.0, 10.0)
     xx, yy = g.grid.xy()
     crest = (xx <= 0.0) & (xx > -g.grid.hx) & (np.abs(yy) < 5.0)  # at the crest, windward

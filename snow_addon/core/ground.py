@@ -133,18 +133,24 @@ def edge(up, angle: float, softness: float):
 def sample(ground: Ground, xy: np.ndarray) -> np.ndarray:
     """Bilinear lookup of :func:`pixels` at world points ``xy`` (n, 2) as the shader's image
     (Linear, Clip: 0 outside the grid): (n, 4)."""
+    return _bilinear(ground, pixels(ground).astype(np.float64), xy)
+
+
+def _bilinear(ground: Ground, values: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """``values`` ((ny, nx) or (ny, nx, c) on the ground's nodes) at world points ``xy``,
+    bilinear, 0 beyond the nodes (Clip)."""
     g = ground.grid
-    img = pixels(ground).astype(np.float64)
     u = (xy[:, 0] - g.x0) / g.hx  # pixel centres are the nodes
     v = (xy[:, 1] - g.y0) / g.hy
     i0, j0 = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
-    fu, fv = (u - i0)[:, None], (v - j0)[:, None]
-    out = np.zeros((len(xy), 4))
+    fu, fv = u - i0, v - j0
+    out = np.zeros((len(xy), *values.shape[2:]))
     for di, dj, w in ((0, 0, (1 - fu) * (1 - fv)), (1, 0, fu * (1 - fv)), (0, 1, (1 - fu) * fv),
                       (1, 1, fu * fv)):  # fmt: skip
         i, j = i0 + di, j0 + dj
         inside = (i >= 0) & (i < g.nx) & (j >= 0) & (j < g.ny)
-        out[inside] += w[inside] * img[j[inside], i[inside]]
+        w = w[inside].reshape(-1, *([1] * (values.ndim - 2)))
+        out[inside] += w * values[j[inside], i[inside]]
     return out
 
 
@@ -216,6 +222,7 @@ class Terms:
 
 
 SX_SCOUR = 15.0  # degrees of Sx (exposed, < 0) at which a ridge is bare (full strength)
+SX_CELLS = 256  # Sx's grid: nodes along its longer side at most
 SX_SAMPLES = 96  # upwind distances sampled for Sx, spaced geometrically from a cell to reach
 ASPECT_BARE = 0.5  # extra sun (n.l - l_z) at which a slope facing the sun is bare
 
@@ -249,10 +256,12 @@ def shelter_index(ground: Ground, wind_direction: float, reach: float) -> np.nda
     atan((z(x - d w) - z(x)) / d), w the unit wind direction (``wind_direction`` degrees
     counter-clockwise from +X, where the wind blows to). > 0: sheltered (a lee slope, behind
     a ridge), < 0: exposed (a windward ridge). Off the grid and over holes nothing counts."""
-    g = ground.grid
+    fine = ground.grid
+    k = max(math.ceil(max(fine.nx, fine.ny) / SX_CELLS), 1)  # Sx is a terrain-scale index:
+    z = ground.smooth[::k, ::k]  # on a grid of at most SX_CELLS a side, then interpolated
+    g = cover.Grid(fine.x0, fine.y0, fine.hx * k, fine.hy * k, z.shape[1], z.shape[0])
     a = math.radians(wind_direction)
     wx, wy = math.cos(a), math.sin(a)
-    z = ground.smooth
     x, y = g.xy()
     step = max(g.hx, g.hy)
     out = np.full(z.shape, -90.0)
@@ -268,7 +277,12 @@ def shelter_index(ground: Ground, wind_direction: float, reach: float) -> np.nda
         with np.errstate(invalid="ignore"):
             angle = np.degrees(np.arctan((up - z) / d))
         np.fmax(out, np.where(ok, angle, np.nan), out=out)
-    return np.where(np.isfinite(z), out, 0.0)
+    out = np.where(np.isfinite(z), out, 0.0)
+    if k == 1:
+        return out
+    fx, fy = fine.xy()
+    coarse = Ground(g, z, z, z, 0.0)
+    return _bilinear(coarse, out, np.column_stack((fx.ravel(), fy.ravel()))).reshape(fx.shape)
 
 
 def with_terms(ground: Ground, terms: Terms) -> Ground:
