@@ -9,19 +9,9 @@ import math
 import numpy as np
 import pytest
 from scipy import ndimage
+from test_cover_core import box
 
 from snow_addon.core import cover, drape, ground, terrain
-
-
-def _box(lo, hi):
-    (x0, y0, z0), (x1, y1, z1) = lo, hi
-    v = np.array(
-        [[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0]]
-        + [[x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]],
-        dtype=np.float64,
-    )
-    quads = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
-    return v, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
 
 
 def _ground(pieces, smoothing, cells=ground.CELLS, bounds=None):
@@ -119,9 +109,9 @@ def _table(floor=10.0, top=(-1.0, -1.0, 1.0, 1.0), height=0.75):
     h = floor / 2
     quad = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]], dtype=float)
     x0, y0, x1, y1 = top
-    parts = [_box((x0, y0, height - 0.04), (x1, y1, height))]
+    parts = [box((x0, y0, height - 0.04), (x1, y1, height))]
     for x, y in ((x0, y0), (x1 - 0.06, y0), (x0, y1 - 0.06), (x1 - 0.06, y1 - 0.06)):
-        parts.append(_box((x, y, 0.0), (x + 0.06, y + 0.06, height - 0.04)))
+        parts.append(box((x, y, 0.0), (x + 0.06, y + 0.06, height - 0.04)))
     return (quad, np.array([[0, 1, 2], [0, 2, 3]])), parts
 
 
