@@ -1,6 +1,7 @@
-"""Pictures of where Apply Snow's coverage puts the snow (issue 31): the heightmap terrain, the
-yard and the table of tests/scenes.py, each after Apply Snow with the sidebar's defaults,
-rendered with Cycles on the CPU into docs/figures/coverage_<scene>.png.
+"""Pictures of where Apply Snow's coverage puts the snow (issue 31): the heightmap terrain (with
+the defaults, and with a snowline and wind exposure), the yard and the table of
+tests/scenes.py, each after Apply Snow, rendered with Cycles on the CPU into
+docs/figures/coverage_<scene>.png.
 
     python scripts/coverage_figures.py [--output docs/figures] [--quick] [--only terrain,...]
 """
@@ -21,22 +22,25 @@ import scenes  # noqa: E402
 import snow_addon  # noqa: E402
 from snow_addon.blender import scene as snow_scene  # noqa: E402
 
-SCENES = {  # name: (builder, options, camera view or None for the scene's own)
-    "terrain": (scenes.heightmap_terrain, {"levels": 9, "mirrored": "parent"}, None),
-    "yard": (scenes.props, {}, ((0.6, -1.0, 0.75), 9.0, (0.0, 0.0, 0.4))),
-    "table": (scenes.table, {}, ((0.45, -1.0, 0.55), 5.5, (0.0, 0.0, 0.35))),
-}
+TERRAIN = (scenes.heightmap_terrain, {"levels": 9, "mirrored": "parent"}, None)
+SCENES = {  # name: (builder, options, camera view or None for the scene's own, Apply settings)
+    "terrain": (*TERRAIN, {}),
+    "terrain_terms": (*TERRAIN, {"snowline": 1.0, "snowline_altitude": 1.2,
+                                 "snowline_band": 0.6, "wind_exposure": 1.0}),
+    "yard": (scenes.props, {}, ((0.6, -1.0, 0.75), 9.0, (0.0, 0.0, 0.4)), {}),
+    "table": (scenes.table, {}, ((0.35, -1.0, 0.3), 5.0, (0.0, 0.0, 0.3)), {}),
+}  # fmt: skip
 
 
 def figure(name: str, path: str, size: tuple[int, int], samples: int) -> None:
-    builder, options, view = SCENES[name]
+    builder, options, view, settings = SCENES[name]
     bpy.ops.wm.read_factory_settings(use_empty=True)
     built = builder(**options)
     bpy.context.view_layer.update()
     for obj in bpy.context.view_layer.objects:
         obj.select_set(obj in built.selected)
     bpy.context.view_layer.objects.active = built.selected[0]
-    assert bpy.ops.snow.apply() == {"FINISHED"}
+    assert bpy.ops.snow.apply(**settings) == {"FINISHED"}
     scene = bpy.context.scene
     scenes.camera(view or built.view)
     snow_scene.configure_render(scene, "cycles", samples, size)

@@ -17,7 +17,7 @@ def factor_image(scene, size=(160, 90), samples=4) -> np.ndarray:
     """(h, w) the coverage factor seen by the scene's camera (top row first): 0 bare, 1 snow.
     Plain snow materials count 1, anything else (no coverage mix) 0."""
     for mat in bpy.data.materials:
-        tree = compat.node_tree(mat) if mat.use_nodes else None
+        tree = mat.node_tree if compat.material_uses_nodes(mat) else None
         if tree is None:
             continue
         node = tree.nodes.get(names.COVERAGE_NODE_NAME)
