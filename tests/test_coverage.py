@@ -422,3 +422,24 @@ def test_slope_holding_thins_the_snow_on_steep_slopes_on_top_of_the_edge(addon):
         want = _expected(TILTS, 70.0, 10.0) * (1.0 - holding + holding * _held(TILTS))
         np.testing.assert_allclose(got, want, atol=0.05)
     assert got[TILTS == 65.0] > 0.3  # beyond holding's 60 degrees: the half that is kept
+
+
+def test_bad_smoothing_lengths_get_a_clamp_and_a_note(addon):
+    """A Smoothing far longer than the scene smooths its ground as one and says so; one finer
+    than the ground's cells says the slope is the surface's own; 0 follows the cover's Depth;
+    a negative length (from a script) is refused before anything is written."""
+    built = scenes.table()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    _masks, huge = coverage.coverage(built.selected, depsgraph, "", 1e4)
+    (note,) = operators._smoothing_notes(1e4, huge)
+    assert "longer than the snow's whole extent" in note
+    assert ground.radius_nodes(1e4, huge.grid) == (huge.grid.nx, huge.grid.ny)
+    (note,) = operators._smoothing_notes(1e-4, huge)
+    assert "finer than the ground's cells" in note
+    assert operators._smoothing_notes(0.3, huge) == []
+    with pytest.raises(ValueError, match="smoothing"):
+        coverage.coverage(built.selected, depsgraph, "", -1.0)
+    assert not coverage.is_mixed(bpy.data.materials["Paving"])
+    _select(built.selected)
+    bpy.context.scene.snow_illumination.coverage_smoothing = 0.0  # 0: the cover's Depth
+    assert _invoke_apply() == {"FINISHED"} and coverage.is_mixed(bpy.data.materials["Paving"])
