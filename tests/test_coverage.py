@@ -443,3 +443,25 @@ def test_bad_smoothing_lengths_get_a_clamp_and_a_note(addon):
     _select(built.selected)
     bpy.context.scene.snow_illumination.coverage_smoothing = 0.0  # 0: the cover's Depth
     assert _invoke_apply() == {"FINISHED"} and coverage.is_mixed(bpy.data.materials["Paving"])
+
+
+def test_instances_of_a_collection_each_read_the_shelter_where_they_stand(addon):
+    """A box in a collection, instanced twice by empties (one in the open, one under a roof),
+    the source itself hidden: Apply Snow on the source; the instances are in the ground and
+    each gets the shelter of its own place."""
+    v, t = scenes.box_arrays((-0.3, -0.3, 0.0), (0.3, 0.3, 0.6))
+    crate = bpy.data.collections.new("Crates")
+    box = bpy.data.objects.new("Crate", mesh.new_mesh("Crate", v, t))
+    crate.objects.link(box)
+    box.data.materials.append(scenes.principled("Wood", (0.5, 0.3, 0.1)))
+    scene = bpy.context.scene
+    roof = scenes._object("Roof", *scenes.box_arrays((2.0, -1.0, 2.0), (4.0, 1.0, 2.1)))
+    for name, where in (("Open", (0.0, 0.0, 0.0)), ("Covered", (3.0, 0.0, 0.0))):
+        empty = scenes._link(bpy.data.objects.new(name, None))
+        empty.instance_type, empty.instance_collection = "COLLECTION", crate
+        empty.location = where
+    bpy.context.view_layer.update()
+    result = _apply([box])
+    assert result["mixed"] == ["Wood"]
+    seen = _seen_from_above(scene, [(0.0, 0.0, 0.6), (3.0, 0.0, 0.6)], hide=[roof])
+    assert seen[0] > 0.95 and seen[1] < 0.05, seen

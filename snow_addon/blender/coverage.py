@@ -290,8 +290,8 @@ def user_mask(me: bpy.types.Mesh, name: str) -> np.ndarray:
 
 
 def _scene_geometry_steps(depsgraph):
-    """(original object or None for an instance, world vertices, int32 triangles) of every
-    visible piece of geometry except snow covers, evaluated (after modifiers), in steps:
+    """(original object, of an instance too; world vertices, int32 triangles) of every visible
+    piece of geometry except snow covers, evaluated (after modifiers), in steps:
     yields after each piece (a share in [0, 1) that approaches 1), returns the list."""
     out = []
     for inst in depsgraph.object_instances:
@@ -309,8 +309,7 @@ def _scene_geometry_steps(depsgraph):
         m = np.array(inst.matrix_world, dtype=np.float64)
         if np.linalg.det(m[:3, :3]) < 0.0:
             tris = tris[:, ::-1]
-        owner = None if inst.is_instance else ob.original
-        out.append((owner, local @ m[:3, :3].T + m[:3, 3], tris))
+        out.append((ob.original, local @ m[:3, :3].T + m[:3, 3], tris))
         yield len(out) / (len(out) + 1)
     return out
 
@@ -332,11 +331,10 @@ _READ_SHARE = 0.3  # of coverage_steps's progress: reading the scene's shapes
 def coverage_steps(objects, depsgraph, mask_name="", smoothing=DEFAULT_SMOOTHING, terms=NO_TERMS):
     """What Apply Snow's coverage writes, computed in steps (nothing is written): returns
     ({mesh: (n,) names.ATTR_COVERAGE values, the painted ``mask_name`` or ones}, the
-    core.ground.Ground of the scene over the XY extent of ``objects`` and of the objects snow
-    was applied to before, smoothed over ``smoothing`` scene units, with the terrain ``terms``,
-    core.ground.Terms). Yields the share done
-    after each piece of geometry read and each chunk rasterised. A ValueError names what to
-    change."""
+    core.ground.Ground of the scene over the XY extent of ``objects`` (their instances too)
+    and of the objects snow was applied to before, smoothed over ``smoothing`` scene units,
+    with the terrain ``terms`` (core.ground.Terms)). Yields the share done after each piece
+    of geometry read and each chunk rasterised. A ValueError names what to change."""
     objects = list(objects)
     masks = {}
     for obj in objects:
