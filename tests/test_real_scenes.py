@@ -257,3 +257,38 @@ def test_heightmap_terrain_snow_edges_follow_landforms(addon):
     per_1000, specks = coverage_probe.patches(f > 0.5)
     assert per_1000 <= 2.0 and specks <= 0.03, (per_1000, specks)
     assert 0.3 < np.mean(f > 0.5) < 0.95  # the terrain fills much of the frame, snow on it
+
+
+def test_the_table_renders_the_same_without_the_add_on(addon, tmp_path):
+    """The coverage is node math on a packed image and a mesh attribute: saved and opened in
+    a Blender without the add-on, the table's floor renders the same coverage factor."""
+    from subproc import run_python
+
+    built = scenes.table()
+    _select(built.selected)
+    assert bpy.ops.snow.apply() == {"FINISHED"}
+    scene, size = bpy.context.scene, (48, 48)
+    built.named["table"].visible_camera = False
+    here = _factor_from_above(scene, (0.0, 0.0, 0.0), 4.0, size)
+    path = str(tmp_path / "table.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    out = str(tmp_path / "away.exr")
+    run_python(
+        f"""
+        import bpy, json
+        bpy.ops.wm.open_mainfile(filepath={path!r})
+        assert "snow_addon" not in bpy.context.preferences.addons
+        scene = bpy.context.scene
+        scene.render.filepath = {out!r}
+        bpy.ops.render.render(write_still=True)
+        print("RESULT " + json.dumps({{"ok": True}}))
+        """,
+        tmp_path,
+        with_addon=False,
+    )
+    img = bpy.data.images.load(out)
+    px = np.empty(len(img.pixels), dtype=np.float32)
+    img.pixels.foreach_get(px)
+    away = px.reshape(size[1], size[0], 4)[::-1, :, 0]
+    assert np.mean(here > 0.5) > 0.5 and np.mean(here < 0.5) > 0.1  # white floor, bare patch
+    np.testing.assert_allclose(away, here, atol=1e-3)

@@ -13,7 +13,8 @@ It recomputes, on the evaluated mesh at the end of the modifier stack:
   computation (tests: correlation >= 0.9). ``Metres per Unit`` turns object units into metres;
 - ``names.ATTR_CURVATURE`` k = clamp(kH / Scale, -1, 1), Scale from the static computation;
 - ``names.ATTR_COVERAGE`` sky exposure by itself: 0 where a ray up (``Up``, object space) hits
-  the mesh, else 1 (other objects' cover stays that of the static mask).
+  the mesh, else 1 (the shelter under other objects stays that of the static snow ground,
+  blender.coverage, read where the mesh is now).
 
 Crystal attributes (facing, random) stay those of the rest shape: they move with the surface.
 """
