@@ -129,17 +129,20 @@ def camera(view, scene=None, name="Camera"):
 # -- the scenes -------------------------------------------------------------------------------
 
 
-def heightmap_terrain(levels=6, mirrored="object") -> Scene:
+def heightmap_terrain(levels=6, mirrored="object", roughness=0.0) -> Scene:
     """A 1-face plane under Subdivision (simple) + Displace by a heightmap image: hills, a rock
     cliff; scale (8, -8, 4) on the object (``mirrored="object"``) or on an empty it is parented
-    to (``"parent"``), and parented to a rotated, moved empty either way."""
+    to (``"parent"``), and parented to a rotated, moved empty either way. ``roughness`` > 0
+    adds seeded noise of that amplitude (heightmap units, 2 m each in the world) on a 512 px
+    heightmap (3 cm texels): the rough heightmap of a scanned or generated terrain."""
     bpy.ops.mesh.primitive_plane_add(size=2.0)
     plane = bpy.context.active_object
     plane.name = "Terrain"
-    n = 128
+    n = 512 if roughness else 128
     x, y = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
     h = 0.35 + 0.2 * np.sin(7 * x) * np.cos(5 * y) + 0.05 * np.sin(31 * x + 17 * y)
     h += 0.35 / (1 + np.exp(-(x - 0.6) * 60))  # a cliff band along x = 0.6
+    h += roughness * np.random.default_rng(31).random((n, n))
     texture = bpy.data.textures.new("Heightmap", "IMAGE")
     texture.image = _image("Heightmap", h)
     sub = plane.modifiers.new("Subdivision", "SUBSURF")

@@ -246,10 +246,12 @@ def test_a_floor_of_one_quad_under_a_table_is_bare_under_it_and_white_beside(add
 
 
 def test_heightmap_terrain_snow_edges_follow_landforms(addon):
-    """The heightmap terrain (mirrored, scaled parent; 260k vertices here, 1M in the bench):
-    Apply Snow with defaults gives <= 2 snow patches per 1000 px and <= 3 % of the snow in
-    specks under 20 px."""
-    built = scenes.heightmap_terrain(levels=9, mirrored="parent")
+    """The heightmap terrain (mirrored, scaled parent; 260k vertices here, 1M in the bench),
+    made rough (16 cm of noise on 3 cm texels): Apply Snow with defaults gives <= 2 snow
+    patches per 1000 px and <= 3 % of the snow in specks under 20 px (the slope of each face,
+    as before issue 31, gave salt and pepper: 2.4 patches per 1000 px at this size, 1.5 % in
+    specks, 37 % of the frame white instead of 67 %)."""
+    built = scenes.heightmap_terrain(levels=9, mirrored="parent", roughness=0.08)
     _select(built.selected)
     assert bpy.ops.snow.apply() == {"FINISHED"}
     scenes.camera(built.view)
