@@ -414,12 +414,11 @@ def write_coverage(
     holding: float = DEFAULT_HOLDING,
 ) -> dict:
     """Snow over the objects' own materials: the coverage attribute (``masks``, from
-    coverage) on each mesh, the ground image (set_ground), every material slot mixed once (an
-    empty slot, or an object without materials, gets ``template`` itself: plain snow; a plain
-    snow material stays), the slope edge of every mixed one set (set_edge: ``angle`` and
-    ``softness`` in degrees, ``holding``). Returns {"mixed": [material names newly mixed],
-    "meshes": count}."""
-    set_ground(snow_ground)
+    coverage) on each mesh, every material slot mixed once (an empty slot, or an object without
+    materials, gets ``template`` itself: plain snow; a plain snow material stays), the ground
+    image (set_ground, once a material of the file is mixed), the slope edge of every mixed
+    one set (set_edge: ``angle`` and ``softness`` in degrees, ``holding``). Returns {"mixed":
+    [material names newly mixed], "meshes": count}."""
     for me, values in masks.items():
         attr = me.attributes.get(names.ATTR_COVERAGE)
         if attr is not None and (attr.data_type != "FLOAT" or attr.domain != "POINT"):
@@ -440,4 +439,6 @@ def write_coverage(
                 mixed.append(slot.material.name)
             if is_mixed(slot.material) and slot.material.library is None:
                 set_edge(slot.material, angle, softness, holding)
+    if bpy.data.node_groups.get(names.COVERAGE_GROUP_NAME) is not None:  # something is mixed
+        set_ground(snow_ground)
     return {"mixed": mixed, "meshes": len(masks)}
