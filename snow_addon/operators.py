@@ -286,7 +286,7 @@ class SNOW_OT_add_surface(_Stepped, bpy.types.Operator, AddObjectHelper):
         return {"FINISHED"}
 
 
-#: Apply's shares done after the snow values and the material; the sky masks then go in steps
+#: Apply's shares done after the snow values and the material; the snow ground then goes in steps
 #: up to 1, before the writes (the last stage: Escape is never checked after a write)
 _APPLY_COMPUTED, _APPLY_MATERIAL = 0.8, 0.85
 
@@ -333,7 +333,7 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                 else:
                     targets.append(obj)
             groups = _shared_meshes(targets, context.active_object, notes)
-            # the maths, then the material and the sky masks (in chunks) as stages of their own
+            # the maths, then the material and the snow ground (in chunks) as stages of their own
             # (seconds each on millions of vertices, Escape checked between them), the writes last
             computed = yield from _compute(
                 groups, lambda _obj: settings, skipped, notes, _APPLY_COMPUTED
