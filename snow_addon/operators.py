@@ -19,6 +19,7 @@ from .blender import scene as snow_scene
 from .blender import tracks as blender_tracks
 from .blender.materials import is_snow_material, object_snow_material, snow_materials
 from .core import curvature as snow_curvature
+from .core import ground as snow_ground
 from .core import names, params, snowfield
 from .core import tracks as snow_tracks
 
@@ -314,7 +315,7 @@ class SNOW_OT_add_surface(_Stepped, bpy.types.Operator, AddObjectHelper):
         return {"FINISHED"}
 
 
-#: Apply's shares done after the snow values and the material; the sky masks then go in steps
+#: Apply's shares done after the snow values and the material; the snow ground then goes in steps
 #: up to 1, before the writes (the last stage: Escape is never checked after a write)
 _APPLY_COMPUTED, _APPLY_MATERIAL = 0.8, 0.85
 
@@ -361,7 +362,7 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                 else:
                     targets.append(obj)
             groups = _shared_meshes(targets, context.active_object, notes)
-            # the maths, then the material and the sky masks (in chunks) as stages of their own
+            # the maths, then the material and the snow ground (in chunks) as stages of their own
             # (seconds each on millions of vertices, Escape checked between them), the writes last
             computed = yield from _compute(
                 groups, lambda _obj: settings, skipped, notes, _APPLY_COMPUTED
@@ -376,15 +377,22 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                     shader.ensure_group_steps(), _APPLY_COMPUTED, _APPLY_MATERIAL
                 )
                 snow_material()
-                edge = math.degrees(self.angle), math.degrees(self.coverage_softness)
+                edge = (
+                    math.degrees(self.angle),
+                    math.degrees(self.coverage_softness),
+                    self.slope_holding,
+                )
                 if self._coverage():
                     yield _APPLY_MATERIAL
                     depsgraph = context.evaluated_depsgraph_get()
-                    slope = coverage.steepest(*edge)
-                    steps = coverage.coverage_masks_steps(
-                        applied, depsgraph, self.coverage_mask, slope
+                    smoothing = self.coverage_smoothing or scene.snow_cover.depth
+                    steps = coverage.coverage_steps(
+                        applied, depsgraph, self.coverage_mask, smoothing, self._terms(scene)
                     )
-                    masks = yield from snow_curvature.scaled(steps, _APPLY_MATERIAL, 1.0)
+                    masks, snow_ground = yield from snow_curvature.scaled(
+                        steps, _APPLY_MATERIAL, 1.0
+                    )
+                    notes += _smoothing_notes(smoothing, snow_ground)
                 yield 1.0
             except (TypeError, ValueError) as exc:
                 self.report({"ERROR"}, f"Snow applied to nothing: {exc}")
@@ -402,8 +410,7 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
                     done += 1
             summary = ""
             if self._coverage():
-                mixed = coverage.write_coverage(applied, masks, snow_material(), *edge)
-                notes += _shared_mask_notes(mixed["shared"])
+                mixed = coverage.write_coverage(applied, masks, snow_ground, snow_material(), *edge)
                 if mixed["mixed"]:
                     summary = "; snow mixed over " + ", ".join(f"'{m}'" for m in mixed["mixed"])
             for obj in applied:
@@ -415,6 +422,23 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
         self.report({"INFO"}, f"Snow applied to {done} object(s){summary}")
         _report_lines(self, skipped, notes)
         return {"FINISHED"}
+
+    def _terms(self, scene) -> snow_ground.Terms:
+        """The coverage's terrain terms from the operator's settings, the scene's sun (towards
+        it: the sun object's +Z; none: straight up) and the cover's wind direction and seed."""
+        sun = scene.snow_illumination.sun
+        toward = tuple(sun.matrix_world.to_3x3().col[2]) if sun is not None else (0, 0, 1)
+        return snow_ground.Terms(
+            snowline=self.snowline,
+            altitude=self.snowline_altitude,
+            band=self.snowline_band,
+            seed=scene.snow_cover.seed,
+            aspect=self.sun_aspect,
+            sun=toward,
+            wind=self.wind_exposure,
+            wind_direction=math.degrees(scene.snow_cover.wind_direction),
+            reach=self.wind_reach,
+        )
 
     def _coverage(self) -> bool:
         """Snow Coverage over the objects' own materials (else Replace or Keep Base Color)."""
@@ -447,13 +471,22 @@ class SNOW_OT_apply(_Stepped, bpy.types.Operator):
         return own
 
 
-def _shared_mask_notes(shared: list) -> list[str]:
-    """Report lines for the meshes of linked duplicates (coverage.write_coverage)."""
-    return [
-        f"linked duplicates share mesh '{name}' and so one sky mask (snow wherever any of "
-        "them is open to the sky): Object > Relations > Make Single User to split them"
-        for name in shared
-    ]
+def _smoothing_notes(smoothing: float, snow_ground) -> list[str]:
+    """Report lines when the coverage's smoothing length is clamped to the ground's grid:
+    finer than its cells, or longer than the whole ground."""
+    g = snow_ground.grid
+    extent = max(g.nx * g.hx, g.ny * g.hy)
+    if smoothing >= extent:
+        return [
+            f"the smoothing ({smoothing:.3g}) is longer than the snow's whole extent "
+            f"({extent:.3g}): the ground is smoothed as one; lower Smoothing for finer landforms"
+        ]
+    if smoothing < 2.0 * max(g.hx, g.hy):
+        return [
+            f"the smoothing ({smoothing:.3g}) is finer than the ground's cells "
+            f"({max(g.hx, g.hy):.3g}): the slope is that of the surface itself"
+        ]
+    return []
 
 
 def bind_scene_drivers(scene: bpy.types.Scene) -> None:

@@ -129,17 +129,20 @@ def camera(view, scene=None, name="Camera"):
 # -- the scenes -------------------------------------------------------------------------------
 
 
-def heightmap_terrain(levels=6, mirrored="object") -> Scene:
+def heightmap_terrain(levels=6, mirrored="object", roughness=0.0) -> Scene:
     """A 1-face plane under Subdivision (simple) + Displace by a heightmap image: hills, a rock
     cliff; scale (8, -8, 4) on the object (``mirrored="object"``) or on an empty it is parented
-    to (``"parent"``), and parented to a rotated, moved empty either way."""
+    to (``"parent"``), and parented to a rotated, moved empty either way. ``roughness`` > 0
+    adds seeded noise of that amplitude (heightmap units, 2 m each in the world) on a 512 px
+    heightmap (3 cm texels): the rough heightmap of a scanned or generated terrain."""
     bpy.ops.mesh.primitive_plane_add(size=2.0)
     plane = bpy.context.active_object
     plane.name = "Terrain"
-    n = 128
+    n = 512 if roughness else 128
     x, y = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
     h = 0.35 + 0.2 * np.sin(7 * x) * np.cos(5 * y) + 0.05 * np.sin(31 * x + 17 * y)
     h += 0.35 / (1 + np.exp(-(x - 0.6) * 60))  # a cliff band along x = 0.6
+    h += roughness * np.random.default_rng(31).random((n, n))
     texture = bpy.data.textures.new("Heightmap", "IMAGE")
     texture.image = _image("Heightmap", h)
     sub = plane.modifiers.new("Subdivision", "SUBSURF")
@@ -335,10 +338,28 @@ def displaced_surface(transform="object", levels=7) -> Scene:
     return Scene(f"displaced_{transform}", [plane], {"terrain": plane}, view)
 
 
+def table() -> Scene:
+    """A garden table on a paved floor of ONE quad (10 x 10 m, 4 vertices): a 2 x 2 m top
+    (4 cm thick, 75 cm up) on four 6 cm legs, each its own material."""
+    h = 5.0
+    quad = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]], dtype=np.float64)
+    floor = _object("Floor", quad, np.array([[0, 1, 2], [0, 2, 3]]))
+    floor.data.materials.append(principled("Paving", (0.35, 0.3, 0.28)))
+    parts = [box_arrays((-1.0, -1.0, 0.71), (1.0, 1.0, 0.75))]
+    for x, y in ((-1.0, -1.0), (0.94, -1.0), (-1.0, 0.94), (0.94, 0.94)):
+        parts.append(box_arrays((x, y, 0.0), (x + 0.06, y + 0.06, 0.71)))
+    top = _object("Table", *merged(parts))
+    top.data.materials.append(principled("Teak", (0.35, 0.18, 0.08)))
+    sun_and_sky()
+    named = {"floor": floor, "table": top}
+    return Scene("table", [floor, top], named, ((0.5, -1.0, 0.8), 7.0, (0.0, 0.0, 0.3)))
+
+
 BUILDERS = {
     "terrain": heightmap_terrain,
     "level": level,
     "props": props,
     "character": character,
     "bare": bare,
+    "table": table,
 }

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from stages import run_stages
 
 from snow_addon.core import cover, terrain
 
@@ -271,7 +270,9 @@ def test_on_a_noisy_terrain_the_snow_lies_on_top():
     both = np.isfinite(snow) & np.isfinite(ground)
     gap = (snow - ground)[both]
     assert both.sum() > 50000
-    assert np.percentile(gap, 0.1) > 0.0  # the input pokes through at almost no point
+    # the input pokes through at almost no point, and by little: 0.15 % of the points, where
+    # the thinning of an edge on a slope is widened (cover.plain_falloff), by 2 mm
+    assert np.mean(gap < 0.0) < 0.002 and np.percentile(gap, 0.1) > -0.01 * s.depth
     assert abs(np.median(gap) - s.depth) < 0.1 * s.depth  # visible depth = requested depth
 
 
@@ -519,17 +520,40 @@ def test_the_boundary_has_no_needles(degrees):
 
 
 def test_the_cap_rounds_over_the_top_edge_with_its_depth_showing():
-    """On the box top the snow rises as a quarter sine from the convex edge: half the depth a
-    third of the falloff in (a smoothstep, which paints the edge thin, gives 26 %)."""
+    """On the box top the snow rises as 1 - (1 - s)^2.5 from the convex edge, s the distance
+    over the falloff, evened along the rim (cover._even_band: within 25 % of the depth on
+    this coarse grid, the first rows of nodes lowered the most, 8 % beyond them): a third of
+    the falloff in, 0.64 of the depth by the profile, at least 0.35 after the evening on this
+    grid of 4 cm (a smoothstep, which paints the edge thin, gives 26 %; a quarter circle
+    75 %)."""
     turned, ground = _turned_box_on_ground()
     c = cover.build_cover(*turned, FLAT, occluders=[ground])
     inset = _square_distance(c.vertices[:, :2], 17.0, half=0.65)
     f = FLAT.falloff
-    want = FLAT.depth * (cover.LIFT + np.sin(0.5 * np.pi * np.clip(inset / f, 0, 1)))
+    want = FLAT.depth * (cover.LIFT + 1.0 - (1.0 - np.clip(inset / f, 0, 1)) ** 2.5)
     off = np.abs(c.thickness - want)
-    assert np.percentile(off, 99) < 0.02 * FLAT.depth and off.max() < 0.15 * FLAT.depth  # corners
-    third = np.abs(inset - f / 3) < 0.3 * FLAT.resolution
-    assert third.sum() > 20 and np.all(c.thickness[third] > 0.4 * FLAT.depth)
+    assert np.percentile(off, 99) < 0.25 * FLAT.depth and off.max() < 0.4 * FLAT.depth  # corners
+    beyond = inset > 2.5 * FLAT.resolution  # past the first two rows
+    assert np.percentile(off[beyond], 99) < 0.08 * FLAT.depth
+    third = np.abs(inset - f / 3) < 0.3 * FLAT.resolution  # the first row of this coarse grid
+    assert third.sum() > 20 and np.all(c.thickness[third] > 0.35 * FLAT.depth)
+    assert np.median(c.thickness[third]) > 0.45 * FLAT.depth
+
+
+def test_a_30_cm_cap_keeps_04_of_its_depth_3_cm_inside_a_1_m_box_top():
+    """Issue 31's measure, with the default settings (noise off): a pillow rounded with a
+    radius equal to its depth keeps sqrt(1 - 0.9^2) = 0.44 of it 3 cm in; the cap >= 0.4."""
+    cube = box((-0.5, -0.5, 0.0), (0.5, 0.5, 1.0))
+    s = cover.CoverSettings(noise_amplitude=0.0)
+    c = cover.build_cover(*cube, s, occluders=[plane(size=4.0)])
+    inset = 0.5 - np.max(np.abs(c.vertices[:, :2]), axis=1)
+    side = np.min(np.abs(c.vertices[:, :2]), axis=1) < 0.3  # away from the corners
+    rings = np.unique(np.round(inset[side], 6))  # the grid's rows parallel to the edge
+    rings = rings[rings < 0.1]
+    low = [c.thickness[side & (np.abs(inset - r) < 1e-6)].min() for r in rings]
+    assert len(rings) >= 4 and rings[0] == 0.0 and np.all(np.diff(low) > 0)
+    at_3cm = np.interp(0.03, rings, low)  # on the cap's faces between the rows
+    assert at_3cm >= 0.4 * s.depth, at_3cm / s.depth
 
 
 def test_the_ground_snow_meets_the_wall_at_full_depth():
@@ -543,69 +567,3 @@ def test_the_ground_snow_meets_the_wall_at_full_depth():
     np.testing.assert_allclose(c.thickness[at_wall], FLAT.depth * (1 + cover.LIFT), rtol=1e-6)
     border = np.max(np.abs(c.vertices[:, :2]), axis=1) > 2.0 - 1e-9
     assert border.sum() > 100 and np.allclose(c.thickness[border], cover.LIFT * FLAT.depth)
-
-
-# -- sky exposure (the coverage mask) --------------------------------------------------------
-
-
-def test_sky_exposure_is_zero_under_a_roof_and_one_in_the_open():
-    ground = plane(size=6.0, n=61)  # 10 cm vertex spacing
-    roof = box((-1.0, -1.0, 2.0), (1.0, 1.0, 2.2))
-    open_ = cover.sky_exposure(*ground, occluders=[roof])
-    x, y = ground[0][:, 0], ground[0][:, 1]
-    inside = np.maximum(np.abs(x), np.abs(y)) < 1.0 - 0.05
-    outside = np.maximum(np.abs(x), np.abs(y)) > 1.0 + 0.05
-    assert inside.sum() > 300 and np.all(open_[inside] == 0.0)
-    assert np.all(open_[outside] == 1.0)
-    top = cover.sky_exposure(*roof, occluders=[ground])
-    assert np.all(top[roof[0][:, 2] > 2.1] == 1.0) and np.all(top[roof[0][:, 2] < 2.1] < 1.0)
-
-
-def test_sky_exposure_of_a_terrain_sees_its_own_overhang():
-    """A ledge of the mesh itself over its own floor hides the floor under it."""
-    floor = plane(size=4.0, n=41)
-    ledge = box((-2.5, -2.5, 1.0), (0.0, 2.5, 1.3))
-    v = np.vstack((floor[0], ledge[0]))
-    t = np.vstack((floor[1], ledge[1] + len(floor[0])))
-    open_ = cover.sky_exposure(v, t)[: len(floor[0])]
-    x = floor[0][:, 0]
-    assert np.all(open_[x < -0.1] == 0.0) and np.all(open_[x > 0.1] == 1.0)
-
-
-def _sky_exposure_one_shot(vertices, triangles, occluders=(), cells=cover.SKY_CELLS, slope=45.0):
-    """The sky exposure as it was computed before the steps (one raster call per mesh, the
-    four nodes looked up by row and column over all vertices at once): the oracle."""
-    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    scale = max(float(np.max(hi - lo)), float(np.max(np.abs(np.r_[lo, hi]))), 1e-3)
-    step = max(float(np.max(hi[:2] - lo[:2])) / cells, 1e-6 * scale)
-    grid = cover.fit_grid(lo[:2] - step, hi[:2] + step, step)
-    sky = cover.rasterise_max(v, triangles, grid, above=float(lo[2]))
-    for ov, ot in occluders:
-        cover.rasterise_max(ov, ot, grid, out=sky, above=float(lo[2]))
-    tol = math.tan(math.radians(slope)) * math.hypot(grid.hx, grid.hy) + 1e-6 * scale
-    i = np.clip(np.floor((v[:, 0] - grid.x0) / grid.hx).astype(np.int64), 0, grid.nx - 2)
-    j = np.clip(np.floor((v[:, 1] - grid.y0) / grid.hy).astype(np.int64), 0, grid.ny - 2)
-    open_nodes = np.zeros(len(v))
-    for dj in (0, 1):
-        for di in (0, 1):
-            open_nodes += sky[j + dj, i + di] <= v[:, 2] + tol
-    return open_nodes / 4.0
-
-
-def test_sky_exposure_in_steps_yields_per_chunk_and_equals_the_one_shot(monkeypatch):
-    """Chunks of 100 triangles and 500 vertices: many steps, rising to 1, the same values as
-    sky_exposure and as the oracle computed in one go."""
-    v, t = terrain.height_field(64, 4.0, 0.3, 3, 1)
-    roof = box((-1.0, -1.0, 2.0), (1.0, 1.0, 2.2))
-    ledge = box((0.5, -2.5, 0.6), (2.5, 0.0, 0.8))
-    want = _sky_exposure_one_shot(v, t, [roof, ledge], slope=40.0)
-    assert 0.0 < want.mean() < 1.0  # the roof and the ledge hide part of the terrain
-    monkeypatch.setattr(cover, "_TRI_CHUNK", 100)
-    monkeypatch.setattr(cover, "_SKY_VERTICES", 500)
-    steps = cover.sky_exposure_steps(v, t, [roof, ledge], slope=40.0)
-    shares, got = run_stages(steps)
-    assert len(shares) >= len(t) // 100 + len(v) // 500
-    assert np.all(np.diff(shares) >= 0.0) and shares[-1] == 1.0
-    assert np.array_equal(got, want)
-    assert np.array_equal(cover.sky_exposure(v, t, [roof, ledge], slope=40.0), want)

@@ -43,7 +43,6 @@ NOISE_OCTAVES = 2  # value-noise octaves, each half the size and amplitude of th
 _CHUNK = 1 << 19  # raster samples (triangle, node) processed at once: bounds the temporaries
 _TRI_CHUNK = 1 << 18  # triangles processed at once
 _BARY_EPS = 1e-9  # barycentric tolerance: nodes exactly on an edge belong to both triangles
-SKY_CELLS = 512  # sky_exposure's raster: cells along the longer side of the mesh, at most
 AUTO = 0.0  # CoverSettings.resolution: the finest spacing within AUTO_VERTICES (auto_resolution)
 AUTO_VERTICES = 500_000  # the budget of an automatic resolution, cover vertices per input
 AUTO_CELLS_PER_EDGE = 8  # an automatic spacing is never finer than min(depth, falloff) / this
@@ -407,12 +406,14 @@ def thinning(distance: np.ndarray, falloff: float) -> np.ndarray:
 
 
 def rounding(distance: np.ndarray, falloff: float) -> np.ndarray:
-    """Quarter sine sin(pi s / 2), s = distance / falloff (> 0) clipped to [0, 1]: 0 at the
-    edge, rising there at a finite slope (pi/2 depth per falloff, so a grid samples it without
-    a sawtooth) and flat at ``falloff`` inside: snow rounding over an edge, showing half its
-    depth a third of the falloff in."""
+    """1 - (1 - s)^2.5, s = distance / falloff (> 0) clipped to [0, 1]: snow rounding over an
+    edge like a pillow, within 0.18 of a quarter ellipse sqrt(1 - (1 - s)^2) beyond a fifth of
+    the falloff (0.43 of the depth there: a 30 cm cap with the default falloff keeps 0.42 of
+    its depth 3 cm inside a box top's edge, measured, where a pillow rounded with a radius
+    equal to its depth keeps 0.44), but rising at the edge at a finite slope (2.5 depths per
+    falloff, so a grid samples it without a sawtooth) and flat at ``falloff`` inside."""
     s = np.clip(distance / falloff, 0.0, 1.0)
-    return np.sin(0.5 * math.pi * s)
+    return 1.0 - (1.0 - s) ** 2.5
 
 
 # -- the cover ------------------------------------------------------------------------------
@@ -496,7 +497,8 @@ def build_cover(
     sheet, nodes, kind, rim = _drop_slivers(sheet, nodes, kind, rim)
     if sky is not None:  # rims against something that rises above the snow: no thinning
         kind[_against_walls(sheet, nodes, kind, sky, settings.depth)] = WALL
-    thin = _edge_profile(sheet, nodes, kind, rim, edge, settings.falloff)
+    slope_tan = np.hypot(*gradient.reshape(2, -1)[:, nodes])
+    thin = _edge_profile(sheet, nodes, kind, rim, edge, settings.falloff, slope_tan, settings.depth)
     x, y = sheet.vertices[:, 0], sheet.vertices[:, 1]
     noise = value_noise(x, y, settings.noise_scale, settings.seed) * settings.noise_amplitude
     noise += top_relief(x, y, settings, resolution)
@@ -718,7 +720,9 @@ def _outline_segments(v, t, above, silhouette, drops, sat, grid, pad, tol):
     """The outline edges (see outline_edges) of the triangles that reach above ``above`` near
     the marked nodes: ((k, 2, 3) endpoints, (k,) convex). silhouette: classes from the normals'
     Z signs. An edge is convex where one of the ``drops`` triangles (None: none) shares it and
-    falls away from it (its third corner below both ends): the surface turns down there."""
+    falls away from it (its third corner below both ends), steeper than EDGE_DROP: the
+    surface turns down there (a box's top edge; a sphere's rim, where the surface curves on
+    past the coverage angle, is not one)."""
     v = np.asarray(v, dtype=np.float64).reshape(-1, 3)
     t = np.asarray(t, dtype=np.int64).reshape(-1, 3)
     if not len(t):
@@ -738,6 +742,8 @@ def _outline_segments(v, t, above, silhouette, drops, sat, grid, pad, tol):
         pairs = np.concatenate([d[:, [0, 1]], d[:, [1, 2]], d[:, [2, 0]]])
         third = v[np.concatenate([d[:, 2], d[:, 0], d[:, 1]]), 2]
         falls = third < np.minimum(v[pairs[:, 0], 2], v[pairs[:, 1], 2]) - tol
+        steep, _ = tilt_cosines(v, d)  # an edge, not a rim the surface curves on over
+        falls &= np.tile(steep < math.cos(math.radians(EDGE_DROP)), 3)
         pairs = np.sort(pairs[falls], axis=1)
         convex = np.isin(e[:, 0] * len(v) + e[:, 1], pairs[:, 0] * len(v) + pairs[:, 1])
     return np.stack((v[e[:, 0]], v[e[:, 1]]), axis=1), convex
@@ -746,6 +752,7 @@ def _outline_segments(v, t, above, silhouette, drops, sat, grid, pad, tol):
 # kinds of sheet vertices: how the snow ends at a boundary vertex (see _edge_profile)
 INSIDE, PLAIN, CONVEX, WALL = 0, 1, 2, 3
 MIN_RIM_ANGLE = 15.0  # degrees: boundary triangles with a sharper corner are needles
+EDGE_DROP = 70.0  # degrees: a face falling away from the snow's edge this steeply makes it convex
 
 
 def _snap_boundary(cover: Cover, nodes, links, gradient, outlines, tol):
@@ -890,30 +897,107 @@ def _against_walls(sheet: Cover, nodes, kind, sky, depth: float) -> np.ndarray:
     return rim[high >= sheet.base[rim] + depth]
 
 
-def _edge_profile(sheet: Cover, nodes, kind, e, edge, falloff: float) -> np.ndarray:
+def _edge_profile(sheet: Cover, nodes, kind, e, edge, falloff: float, slope=None, depth=0.0):
     """Share (0-1) of the depth at each vertex: a smoothstep from PLAIN boundary edges (the
-    snow thins out where the surface turns too steep or the mesh ends), a quarter ellipse from
+    snow thins out where the surface turns too steep or the mesh ends), a rounding from
     CONVEX ones (it rounds over an edge the surface drops away from, its full height showing
     from the side), nothing at a WALL (it lies against it); over ``falloff``. An edge takes the
-    lower kind of its two ends (``e``: the boundary edges; ``edge``: the grid's edge nodes)."""
+    lower kind of its two ends (``e``: the boundary edges; ``edge``: the grid's edge nodes).
+    ``slope`` (per vertex, the surface's tan of its slope; None: flat) and ``depth`` widen a
+    PLAIN edge's thinning on a slope (plain_falloff): a mound's side is no steeper there."""
     ends = np.minimum(kind[e[:, 0]], kind[e[:, 1]])
     share = np.ones(len(sheet.vertices))
     for which, profile in ((PLAIN, thinning), (CONVEX, rounding)):
         edges = e[ends == which]
         if not len(edges):
             continue
-        distance = _boundary_distance(sheet, nodes, falloff, edges)
+        rim = np.unique(edges)
+        sloped = which == PLAIN and slope is not None and falloff > 0
+        sloped = sloped and float(np.max(slope[rim])) > 1e-3  # else: the falloff everywhere
+        reach = MAX_WIDEN * falloff if sloped else falloff
+        distance = _boundary_distance(sheet, nodes, reach, edges)
         if distance is None:  # too many boundary pieces for exact distances: the grid's EDT
             marks = np.zeros(sheet.grid.size, dtype=bool)
             marks[nodes[np.unique(edges)]] = True
             marks = marks.reshape(edge.shape) & edge
-            distance = edge_distance(marks, sheet.grid, falloff).reshape(-1)[nodes]
-            distance[np.unique(edges)] = 0.0
+            distance = edge_distance(marks, sheet.grid, reach).reshape(-1)[nodes]
+            distance[rim] = 0.0
+        width = falloff
+        if sloped:
+            rim_slope = _rim_values(slope, rim, sheet, reach, distance < reach)
+            width = plain_falloff(falloff, depth, np.maximum(slope, rim_slope))
         if falloff > 0:
-            np.minimum(share, profile(distance, falloff), out=share)
+            values = profile(distance, width)
+            for _ in range(EVEN_PASSES if which == CONVEX else 0):  # steep at the rim
+                values = _even_band(values, sheet.triangles, np.unique(edges))
+            np.minimum(share, values, out=share)
         else:
             np.minimum(share, (distance > 0).astype(np.float64), out=share)
     return share
+
+
+#: degrees: the steepest side a snow cap's thinning edge keeps on a slope (fresh, cohesive
+#: snow stands steeper than loose snow's natural slope angle of about 39 to 53 degrees, but
+#: a mound on a curved top does not stand on it like a hat; on flat ground the edge is the
+#: falloff's own, 1.5 depth per falloff)
+MAX_SIDE = 60.0
+MAX_WIDEN = 4.0  # times the falloff: the widest a slope makes a plain edge's thinning
+
+
+def _rim_values(values, rim, sheet: Cover, reach: float, band: np.ndarray) -> np.ndarray:
+    """Per vertex, the largest of ``values`` at the ``rim`` vertices within ``reach`` (in rings
+    of grid spacings over the sheet's edges between ``band`` vertices; 0 beyond): a thinning
+    band takes one width across, that of its rim, so its profile is not steepened by a width
+    that changes inward."""
+    out = np.zeros(len(values))
+    out[rim] = values[rim]
+    t = sheet.triangles
+    t = t[band[t].all(axis=1)]
+    e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    e = np.concatenate([e, e[:, ::-1]])
+    for _ in range(min(math.ceil(reach / sheet.spacing), MAX_RINGS)):
+        grown = out.copy()
+        np.maximum.at(grown, e[:, 0], out[e[:, 1]])
+        if np.array_equal(grown, out):
+            break
+        out = grown
+    return out
+
+
+MAX_RINGS = 64  # _rim_values's passes at most
+
+
+def plain_falloff(falloff: float, depth: float, slope: np.ndarray) -> np.ndarray:
+    """The thinning width per vertex of a PLAIN edge: ``falloff`` plus what keeps the snow's
+    side (the surface's own slope ``slope``, tan, plus the smoothstep's steepest rise, 1.5
+    depth per width) as far under MAX_SIDE as on flat ground: 1.5 depth (1 / (tan MAX_SIDE -
+    slope) - 1 / tan MAX_SIDE), at most MAX_WIDEN times the falloff. Exactly ``falloff`` on
+    flat ground."""
+    limit = math.tan(math.radians(MAX_SIDE))
+    room = np.maximum(limit - np.asarray(slope, dtype=np.float64), 1e-3)
+    return np.minimum(falloff + 1.5 * depth * (1.0 / room - 1.0 / limit), MAX_WIDEN * falloff)
+
+
+EVEN_PASSES = 2  # _even_band passes over the rounding band of convex edges
+
+
+def _even_band(share: np.ndarray, triangles: np.ndarray, rim: np.ndarray) -> np.ndarray:
+    """``share`` with each vertex of its band (0 < share < 1, off the ``rim``) halfway to the
+    mean of its mesh neighbours': the first rows of grid nodes inside an edge that does not
+    follow the grid lie at uneven distances from it, which a steep profile would turn into a
+    saw-toothed rim (on a box turned 31 degrees from the grid, the median turn between
+    neighbouring rim faces falls from 14.7 to 4.5 degrees in two passes). It lowers the first
+    rows, the most on a coarse grid (by up to a quarter of the depth at a node per 4 cm; at
+    the automatic 1.9 cm a 30 cm cap still keeps 0.415 of its depth 3 cm in)."""
+    n = len(share)
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    total = np.bincount(e[:, 0], share[e[:, 1]], n) + np.bincount(e[:, 1], share[e[:, 0]], n)
+    count = np.bincount(e[:, 0], minlength=n) + np.bincount(e[:, 1], minlength=n)
+    band = (share > 0.0) & (share < 1.0) & (count > 0)
+    band[rim] = False
+    out = share.copy()
+    out[band] = 0.5 * (share[band] + total[band] / count[band])
+    return out
 
 
 def _boundary_distance(cover: Cover, nodes, falloff: float, e: np.ndarray) -> np.ndarray | None:
@@ -983,66 +1067,6 @@ def _nearest_outward(p, node, links, segments, grid, reach) -> np.ndarray:
         target[w[first]] = q[first]
         which[w[first]] = seg[piece[ok][order][first]]
     return target, which
-
-
-def sky_exposure(
-    vertices, triangles, occluders=(), cells: int = SKY_CELLS, slope: float = 45.0
-) -> np.ndarray:
-    """How open to the sky each vertex is, in [0, 1]: the share of the four nodes of a
-    top-down max-height raster around it (the mesh itself and ``occluders``, (vertices,
-    triangles) pairs; at most ``cells`` cells along the mesh's longer side) where nothing lies
-    above the vertex. Heights within the rise of a ``slope``-degree slope (the steepest that
-    gets snow, below 90) over a cell diagonal count as the vertex's own surface."""
-    return curvature.finish(sky_exposure_steps(vertices, triangles, occluders, cells, slope))
-
-
-_SKY_VERTICES = 1 << 20  # vertices looked up in the sky raster at once
-
-
-def sky_exposure_steps(
-    vertices, triangles, occluders=(), cells: int = SKY_CELLS, slope: float = 45.0
-) -> curvature.Steps:
-    """:func:`sky_exposure` in steps: yields the share done after each chunk of triangles
-    rasterised (the mesh's, then each occluder's) and of vertices looked up (on the thread
-    pool, each chunk its own rows); returns the exposure. The shares count triangles and
-    vertices alike."""
-    index = np.int32 if np.size(vertices) < 3 * 2**31 else np.int64  # as mesh.object_shape
-    v, t = curvature._check_mesh(vertices, triangles, index)
-    if not len(v):
-        return np.zeros(0)
-    occluders = [(np.asarray(ov, dtype=np.float64).reshape(-1, 3), ot) for ov, ot in occluders]
-    occluders = [(ov, ot) for ov, ot in occluders if len(ov) and len(ot)]
-    lo, hi = _bounds(v)
-    scale = max(float(np.max(hi - lo)), float(np.max(np.abs(np.r_[lo, hi]))), 1e-3)
-    step = max(float(np.max(hi[:2] - lo[:2])) / cells, 1e-6 * scale)
-    grid = fit_grid(lo[:2] - step, hi[:2] + step, step)
-    floor = float(lo[2])
-    total = len(t) + sum(len(ot) for _ov, ot in occluders) + len(v)
-    sky = np.full((grid.ny, grid.nx), -np.inf)
-    done = 0
-    for ov, ot in [(v, t), *occluders]:
-        for part in rasterise_max_steps(ov, ot, grid, out=sky, above=floor):
-            yield (done + part * len(ot)) / total
-        done += len(ot)
-    tol = math.tan(math.radians(slope)) * math.hypot(grid.hx, grid.hy) + 1e-6 * scale
-    flat = sky.reshape(-1)
-    open_nodes = np.empty(len(v))
-
-    def looked_up(start: int) -> None:  # a chunk of vertices: its own rows of open_nodes
-        p = v[start : start + _SKY_VERTICES]
-        i = np.clip(np.floor((p[:, 0] - grid.x0) / grid.hx).astype(np.int64), 0, grid.nx - 2)
-        j = np.clip(np.floor((p[:, 1] - grid.y0) / grid.hy).astype(np.int64), 0, grid.ny - 2)
-        node = j * grid.nx + i  # the four nodes around: node, +1, +nx, +nx + 1
-        top = p[:, 2] + tol
-        count = np.zeros(len(p))
-        for offset in (0, 1, grid.nx, grid.nx + 1):
-            count += flat[node + offset] <= top
-        open_nodes[start : start + len(p)] = count / 4.0
-
-    starts = range(0, len(v), _SKY_VERTICES)
-    for start, _ in zip(starts, curvature.in_order(looked_up, starts), strict=True):
-        yield (done + min(start + _SKY_VERTICES, len(v))) / total
-    return open_nodes
 
 
 def join(covers: list[Cover]) -> Cover:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import snowfield
+from . import ground, snowfield
 from .cover import AUTO_VERTICES
 from .curvature import MIN_NEIGHBOURS
 from .surface import DEFAULT_CURVATURE
@@ -161,6 +161,26 @@ APPLY_FIELDS = (
     _row("coverage_softness", "Edge Softness", "Slope range over which the snow fades into "
          "the object's own material, in degrees around the Coverage Angle (0: a sharp edge)", None,
          default=COVERAGE_SOFTNESS, min=0.0, max=90.0, unit="ANGLE"),
+    _row("coverage_smoothing", "Smoothing Length", "Snow lies by the slope of its own surface: "
+         "the ground smoothed over this length, so the roughness it buries does not show "
+         "(meters; 0: the cover's Depth)", None, default=0.0, min=0.0, soft_max=5.0, **_LENGTH),
+    _row("slope_holding", "Slope Holding", "How much steep slopes shed their snow: full on "
+         f"slopes up to {ground.FULL_HOLD:g} degrees, none beyond {ground.NO_HOLD:g}, on top "
+         "of the Coverage Angle (0 to 1; 0: off)", None, default=1.0, min=0.0, max=1.0),
+    _row("snowline", "Snowline", "No snow below the Snowline Altitude, with a soft, noisy band "
+         "across it (0 to 1; 0: off)", None, default=0.0, min=0.0, max=1.0),
+    _row("snowline_altitude", "Snowline Altitude", "World height of the snowline's middle "
+         "(meters)", None, default=0.0, soft_min=-100.0, soft_max=3000.0, **_LENGTH),
+    _row("snowline_band", "Snowline Band", "Height of the soft band across the snowline, and "
+         "the size of its noise (meters)", None, default=1.0, min=0.0, soft_max=100.0,
+         **_LENGTH),
+    _row("sun_aspect", "Sun Aspect", "Slopes facing the scene's sun lose their snow first "
+         "(0 to 1; 0: off)", None, default=0.0, min=0.0, max=1.0),
+    _row("wind_exposure", "Wind Exposure", "Windward ridges scoured bare, by how sheltered "
+         "each spot is from the Wind Direction over the Wind Reach upwind (0 to 1; 0: off)",
+         None, default=0.0, min=0.0, max=1.0),
+    _row("wind_reach", "Wind Reach", "How far upwind the wind exposure looks for shelter "
+         "(meters)", None, default=20.0, min=0.0, soft_max=200.0, **_LENGTH),
     _row("coverage_mask", "Coverage Mask", "Optional point attribute (float or color, 0 to 1) "
          "painted on the meshes: the snow coverage is multiplied by it", None, default=""),
     _row("follow_animation", "Follow Animation", "Keep curvature and coverage current as the "
