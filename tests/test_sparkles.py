@@ -24,6 +24,7 @@ from scipy import ndimage  # noqa: E402
 
 from scripts.bench import glints as bench_glints  # noqa: E402
 from snow_addon.blender import shader  # noqa: E402
+from snow_addon.core import sparkle  # noqa: E402
 
 SIZE = 256  # pixels of the crop
 
@@ -93,3 +94,22 @@ def test_sparkles_converge_to_the_smooth_lobe_with_distance(blank):
     assert near["mean_over_smooth"] == pytest.approx(1.0, abs=0.1)
     assert far["mean_over_smooth"] == pytest.approx(1.0, abs=0.1)
     assert far["spread"] <= 0.25 * near["spread"]
+
+
+@pytest.mark.parametrize("pixel_mm", [1.0, 2.5, 6.5, 35.0, 200.0])
+def test_shader_cells_level_is_the_reference(blank, pixel_mm):
+    """Looking straight down (N.V = 1) through pixels of ``pixel_mm`` at 1 mm grains (facets
+    of 1.77 mm: levels 0, 0, 1, 4 and the top, 5): the shader's cell level ("sparkle_level"
+    debug term) is core.sparkle.level of that width and facet. (Orthographic frames of 64 mm
+    and more: bpy 5.3 drives a footprint of 0 from a scale of a few millimetres.)"""
+    size = 64
+    snowlab.look_at(blank, (0.0, 0.0, 3.0), (0.0, 0.0, 0.0), ortho_scale=pixel_mm * 1e-3 * size)
+    _, mat = snowlab.plane(blank, 20.0)  # after the camera: its drivers read a live camera
+    shader.set_params(mat, {"grain_radius": 1e-3})
+    blank.render.resolution_x = blank.render.resolution_y = size
+    bpy.context.view_layer.update()  # the camera drivers (Pixel Footprint) see the new frame
+    footprint = tuple(shader.group_node(mat).inputs["Pixel Footprint"].default_value)
+    assert footprint[1] == pytest.approx(pixel_mm * 1e-3, rel=1e-4)
+    got = snowlab.debug(blank, mat, "sparkle_level", (size, size))[..., 0]
+    want = float(sparkle.level(pixel_mm * 1e-3, sparkle.facet_edge(1e-3)))
+    assert np.all(got == want), (np.unique(got), want)

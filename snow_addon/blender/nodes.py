@@ -66,17 +66,18 @@ class NodeBuilder:
             self.feed(n.inputs["Scale"], scale)
         return n.outputs["Value" if op in ("DOT_PRODUCT", "LENGTH", "DISTANCE") else "Vector"]
 
-    def lerp(self, a, b, t):
-        """a + t (b - a), floats."""
-        return self._mix("FLOAT", a, b, t)
+    def lerp(self, a, b, t, clamp=False):
+        """a + t (b - a), floats (``clamp``: t clamped to [0, 1])."""
+        return self._mix("FLOAT", a, b, t, clamp)
 
-    def vlerp(self, a, b, t):
-        """a + t (b - a), vectors / colours."""
-        return self._mix("VECTOR", a, b, t)
+    def vlerp(self, a, b, t, clamp=False):
+        """a + t (b - a), vectors / colours (``clamp``: t clamped to [0, 1])."""
+        return self._mix("VECTOR", a, b, t, clamp)
 
-    def _mix(self, data_type, a, b, t):
-        """One unclamped Mix node (Cycles folds it away where t is a constant 0 or 1)."""
-        n = self.node("ShaderNodeMix", data_type=data_type, clamp_factor=False)
+    def _mix(self, data_type, a, b, t, clamp):
+        """One Mix node, unclamped unless ``clamp`` (Cycles folds an unclamped one away where t
+        is a constant 0 or 1)."""
+        n = self.node("ShaderNodeMix", data_type=data_type, clamp_factor=clamp)
         for name, value in (("Factor", t), ("A", a), ("B", b)):
             self.feed(n.inputs[name], value)  # by name: the enabled socket of the data type
         return n.outputs["Result"]

@@ -40,7 +40,7 @@ from typing import NamedTuple
 import bpy
 import numpy as np
 
-from ..core import glitter, lod, params, physical, snowfield, sparkle
+from ..core import glitter, lod, params, physical, snow_optics, snowfield, sparkle
 from ..core.curvature import finish
 from ..core.names import (
     ATTR_CURVATURE,
@@ -135,10 +135,10 @@ EXTRA_INPUTS = (
         "NodeSocketFloat",
         0.0,
         0.0,
-        8.0,
+        10.0,
         "Emit one term instead of shading: 1 (k+1)/2, 2 I_is, 3 I_ss, 4 glint mask, "
         "5 (1+V.L)/2, 6 crystal (mask, cell random, cell random), 7 crystal level of detail, "
-        "8 0.5 + micro relief height in cm",
+        "8 0.5 + micro relief height in cm, 9 shading normal, 10 sparkle cells' level",
     ),
 )
 
@@ -568,7 +568,7 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> Generator[float, None, None
     any_mask = b.lerp(
         b.lerp(sparkles.mask, mask.mask, p["Thesis Glints"]), phys.mask, p["Physical Mode"]
     )
-    terms = (frame.k, i_is, i_ss, any_mask, crystals, relief)
+    terms = (frame.k, i_is, i_ss, any_mask, crystals, relief, sparkles.level)
     empirical = (_plain_diffuse(b, p, albedo.albedo), lit, glints, relief.displacement)
     _outputs(b, p, frame, empirical, phys, terms)
     b.place()
@@ -963,20 +963,19 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
     b.section()
     edge = b.math("MULTIPLY", p["Grain Radius"], math.sqrt(sparkle.FACET_AREA_PER_R2))
     lattice = b.vmath("SCALE", frame.metres, scale=b.math("DIVIDE", 1.0, edge))
-    level = b.math(  # floor(log2(w / d_f)) in [0, LEVEL_MAX]: core.sparkle.level
-        "FLOOR",
-        b.math(
-            "MINIMUM",
-            b.math(
-                "MAXIMUM",
-                b.math(
-                    "LOGARITHM", b.math("MULTIPLY", frame.pixel, b.math("DIVIDE", 1.0, edge)), 2.0
-                ),
-                0.0,
-            ),
-            sparkle.LEVEL_MAX,
-        ),
-    )
+    # level floor(log2(w / d_f)) in [0, LEVEL_MAX] (core.sparkle.level) as one stepped, clamped
+    # Map Range of log2(w) from log2(d_f) (a constant): Blender's steps S give to_min + floor(f
+    # (S + 1)) / S (to_max - to_min), f the fraction of the from-range, so a from-range of S + 1
+    # octaves onto [0, S] is floor(log2(w / d_f)), clamped to [0, S]
+    lowest = b.math("LOGARITHM", edge, 2.0)
+    steps = b.node("ShaderNodeMapRange", clamp=True, interpolation_type="STEPPED")
+    b.feed(steps.inputs["Value"], b.math("LOGARITHM", frame.pixel, 2.0))
+    b.feed(steps.inputs["From Min"], lowest)
+    b.feed(steps.inputs["From Max"], b.math("ADD", lowest, sparkle.LEVEL_MAX + 1.0))
+    steps.inputs["To Min"].default_value = 0.0
+    steps.inputs["To Max"].default_value = sparkle.LEVEL_MAX
+    steps.inputs["Steps"].default_value = sparkle.LEVEL_MAX
+    level = steps.outputs["Result"]
     cell = b.vmath("FLOOR", b.vmath("SCALE", lattice, scale=b.math("POWER", 0.5, level)))
     noise = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")  # level s hashes at W + s
     b.feed(noise.inputs["Vector"], cell)
@@ -988,7 +987,7 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
     per_facet = b.math("MULTIPLY", _lattice_cuts(b, frame), b.math("POWER", 0.25, level))
     cos_nv = frame.cos_view
     count = _sun_count(b, p, frame, (normal, cos_nv), (u1, per_facet))
-    sun_hit = b.math("GREATER_THAN", count, 0.5)
+    sun_hit = count  # as the factor of a clamped Mix: 1 for any count above 0
     gain = b.math("MULTIPLY", p["Glint Intensity"], b.math("SUBTRACT", 1.0, p["Thesis Glints"]))
     b.section()
     share = b.math(  # K |n|_1 4^-s (V.H) / (N.V): the K facets' share of the cell
@@ -1005,7 +1004,7 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
             normal,
         ),
     )
-    facet = b.vlerp(lamp_facet, frame.half, sun_hit)
+    facet = b.vlerp(lamp_facet, frame.half, sun_hit, clamp=True)
     fresnel = b.node("ShaderNodeFresnel")  # F(V.H) for the sun's facets, F(V.m) for the lamps'
     b.feed(fresnel.inputs["IOR"], p["Ice IOR"])
     b.feed(fresnel.inputs["Normal"], facet)
@@ -1014,7 +1013,7 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
     weight = b.math(  # clamped to [0, 1] by the node itself (no extra node)
         "MULTIPLY",
         b.math("MULTIPLY", fresnel.outputs["Fac"], gain),
-        b.lerp(lamp_share, share, sun_hit),
+        b.lerp(lamp_share, share, sun_hit, clamp=True),
         clamp=True,
     )
     return Sparkles(weight=weight, normal=facet, mask=b.math("MINIMUM", share, 1.0), level=level)
@@ -1037,11 +1036,16 @@ def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
     alpha = b.math("MULTIPLY", p["Facet Roughness"], p["Facet Roughness"])
     alpha2 = b.math("MULTIPLY", alpha, alpha)
     alpha_f = b.math("DIVIDE", b.math("TANGENT", p["Glint Angle"]), physical.FACET_HALF_WIDTH)
-    cos_nl = b.vmath("DOT_PRODUCT", normal, frame.light)
+    # the sun's cosine on the geometric normal, at least MU_MIN: the very nodes of the sun BRF
+    # (shader_brf.sun_brf), which Cycles computes once; below the horizon G2 is ~0 and the
+    # renderer lights no reflection from behind the surface
+    cos_nl = b.math(
+        "MAXIMUM", b.vmath("DOT_PRODUCT", frame.normal, frame.light), snow_optics.MU_MIN
+    )
     lobe = b.math(  # 2 pi alpha_f^2 x share x alpha^2 / pi: constants, folded
         "MULTIPLY",
         b.math("MULTIPLY", b.square(alpha_f), b.math("MULTIPLY", p["Crystal Share"], 2.0)),
-        b.math("MULTIPLY", alpha2, b.math("GREATER_THAN", cos_nl, 0.0)),
+        alpha2,
     )
     ggx = b.math(  # 2 pi alpha_f^2 share D(H.N), D = alpha^2 / (pi (1 + (alpha^2 - 1) c^2)^2)
         "DIVIDE",
@@ -1064,7 +1068,7 @@ def _sun_count(b: NodeBuilder, p, frame: Frame, normal, cell):
                 "MULTIPLY_ADD", b.math("POWER", cos, -2.0), alpha2, b.math("SUBTRACT", 1.0, alpha2)
             ),
         )
-        for cos in (cos_nv, b.math("MAXIMUM", cos_nl, 1e-3))
+        for cos in (cos_nv, cos_nl)
     ]
     # lambda = N p = 2 (pi alpha_f^2 share D) / ((s(v) + s(l)) / N)
     mean = b.math("DIVIDE", ggx, b.math("MULTIPLY", b.math("ADD", *sums), per_facet))
@@ -1183,9 +1187,10 @@ def _outputs(b: NodeBuilder, p, frame, empirical, phys, terms) -> None:
 
 def _debug_terms(b: NodeBuilder, p, frame: Frame, terms):
     """(Emission of the term the "Debug Output" selector picks (params.DEBUG_TERMS), selector
-    on?). ``terms``: (k, I_is, I_ss, glint mask of the mode, Crystals, Relief)."""
+    on?). ``terms``: (k, I_is, I_ss, glint mask of the mode, Crystals, Relief, the sparkle
+    cells' level)."""
     b.section()
-    k, i_is, i_ss, any_mask, crystals, relief = terms
+    k, i_is, i_ss, any_mask, crystals, relief, sparkle_level = terms
     sel = p[SOCKET_DEBUG_OUTPUT]
     term = b.math("MULTIPLY", b.equals(sel, 1.0), b.math("MULTIPLY_ADD", k, 0.5, 0.5))
     for index, value in (
@@ -1195,6 +1200,7 @@ def _debug_terms(b: NodeBuilder, p, frame: Frame, terms):
         (5.0, b.math("MULTIPLY_ADD", frame.cos_vl, 0.5, 0.5)),
         (7.0, crystals.level),
         (8.0, b.math("MULTIPLY_ADD", relief.height, RELIEF_DEBUG_PER_M, 0.5)),
+        (10.0, sparkle_level),
     ):
         term = b.math("MULTIPLY_ADD", b.equals(sel, index), value, term)
     crystal_id = b.node("ShaderNodeCombineXYZ")

@@ -519,7 +519,8 @@ TOGGLES: tuple[str, ...] = (
 #: "vl" emits (1 + V.L) / 2; "crystal" emits (glint mask, cell random 1, cell random 2): the
 #: randoms identify each crystal (scripts/bench/glints.py tracks sparkles by them); "level"
 #: emits the crystal's level of detail (core.lod); "relief" 0.5 + the micro relief's height
-#: x 100 /m; "normal" the relief's shading normal n (world) as 0.5 + n / 2.
+#: x 100 /m; "normal" the relief's shading normal n (world) as 0.5 + n / 2; "sparkle_level" the
+#: level of the sparkle cells (core.sparkle.level).
 DEBUG_TERMS: dict[str, int] = {
     "off": 0,
     "k": 1,
@@ -531,6 +532,7 @@ DEBUG_TERMS: dict[str, int] = {
     "level": 7,
     "relief": 8,
     "normal": 9,
+    "sparkle_level": 10,
 }
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}
