@@ -67,7 +67,7 @@ REFERENCE = {  # the physical mode without its specular part: the empirical mode
     "relief_strength": 0.0,
     "sun_brf": 1.0,  # real snow's sun BRF (blender.shader_brf): forward scattering
 }
-SUN_STRENGTH = 3.0  # W/m^2 normal to the beam; the sky world is scene.ensure_sky's
+SUN_STRENGTH = 3.0  # W/m^2 normal to the beam; the sky is scene.ensure_gradient_sky's
 SKY_STRENGTH = 0.3
 BINS = np.linspace(-1.0, 1.0, 21)  # k bins
 MIN_PIXELS = 8  # a bin with fewer pixels is left out of the fit
@@ -168,7 +168,7 @@ def _setup(scale: Scale, view: View):
     obj, material = snowlab.snow_object(scene, vertices, triangles, name=scale.name)
     light = snowlab.direction(*view.sun)
     snowlab.sun(scene, light, SUN_STRENGTH, snow_scene.SUN_COLOR, materials=[material])
-    snow_scene.ensure_sky(scene, SKY_STRENGTH)
+    snow_scene.ensure_gradient_sky(scene, SKY_STRENGTH)
     location, target, lens = scale.camera
     snowlab.look_at(scene, location, target, lens=lens)
     return scene, obj, material
@@ -557,7 +557,7 @@ def report(path, shots, sets, fits, check, figures, image_folder, settings) -> N
         "empirical model has no specular term to compare), no micro relief, the sun's "
         "radiative-transfer BRF on (Sun BRF 1: forward scattering, Kokhanovsky and Breon "
         f"2012, `blender/shader_brf.py`); a sun of {SUN_STRENGTH} W/m^2 and the blue sky of "
-        "`scene.ensure_sky`.",
+        "`scene.ensure_gradient_sky`.",
         "- **Diffuse baseline W**: the empirical mode with the snow albedo and I_is = 1, "
         "I_ss = 0 (curvature attribute set to 0), Lambertian (roughness 0) with the same sun "
         "BRF, same lighting, path traced too: the ratio reference / W is what curvature does.",

@@ -61,10 +61,11 @@ def _select(*objects):
 def _render(scene, path: Path, samples: int, size: tuple[int, int]) -> None:
     import bpy
 
+    from snow_addon.blender import metering
     from snow_addon.blender import scene as snow_scene
 
     snow_scene.configure_render(scene, "cycles", samples, size)
-    scene.view_settings.exposure = snow_scene.SNOW_EXPOSURE  # exposed for the snow
+    scene.view_settings.exposure = metering.meter(scene)  # exposed for the snow
     scene.render.image_settings.file_format = "PNG"
     scene.render.filepath = str(path)
     bpy.ops.render.render(write_still=True)

@@ -19,7 +19,7 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # blender -P adds no folder
 import common  # noqa: E402,F401  (the repository root on sys.path)
 
-from snow_addon.core import bloom, names, params  # noqa: E402  (pure Python: no bpy needed to parse)
+from snow_addon.core import bloom, daylight, names, params  # noqa: E402  (pure Python: no bpy needed to parse)
 
 DEFAULT_SUN = (12.0, 0.0)  # elevation, azimuth in degrees: a low sun ahead of the camera
 DEFAULTS = {"engine": "cycles", "samples": 32, "resolution": (480, 270)}  # for built scenes
@@ -30,11 +30,13 @@ SURFACES = {
     "thesis": lambda snow_scene: snow_scene.SurfaceSettings(),
 }
 FORMATS = {".png": "PNG", ".exr": "OPEN_EXR_MULTILAYER"}
+SCENES = ("landscape", "patch")
 EPILOG = """\
 --set takes any model parameter (keys of snow_addon/core/params.py): numbers as 0.3,
 colours as r,g,b (linear, 0-10), angles in DEGREES (glint_angle=2, prism_angle_min=120).
 Order: the preset first, then every --set. Settings not given keep the opened file's
-values; a built scene uses Cycles, 32 samples, 480x270.
+values (its view transform and exposure too); a built scene uses Cycles, 32 samples,
+480x270, the AgX view and the exposure metered on the snow.
 --frames A-B writes one file per frame: '#' in --output is replaced by the zero-padded
 frame number, else _NNNN goes before the extension.
 Exit status: 0 done, 2 bad arguments, 1 anything else (missing file, unknown object,
@@ -190,10 +192,25 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     add(
         "--surface-resolution",
         type=_positive_int,
-        default=256,
         metavar="N",
-        help="vertices per side of the built surface (default 256, the thesis's)",
+        help="vertices per side of the built surface (default: 256, the thesis's, for the "
+        "patch; 320 over the landscape's 16 m)",
     )
+    add(
+        "--scene",
+        choices=SCENES,
+        default="landscape",
+        help="the built scene: landscape (default: the snowfield to the horizon, a ski track, "
+        "fence posts) or patch (the surface alone, as the thesis figures show it)",
+    )
+    light = parser.add_mutually_exclusive_group()
+    light.add_argument(
+        "--meter",
+        action="store_true",
+        help="meter the exposure on the snow, +1.7 EV over mid-grey (the default for a built "
+        "scene; a --blend file keeps its own exposure unless this is given)",
+    )
+    light.add_argument("--exposure", type=float, metavar="EV", help="a fixed exposure in stops")
     add("--bloom", choices=bloom.MODES, help="glint bloom in the compositor")
     add(
         "--set",
@@ -213,8 +230,15 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     ext = os.path.splitext(ns.output)[1].lower()
     if ext not in FORMATS:
         raise CliError(f"--output {ns.output}: use a .png or .exr file name", 2)
-    if ns.surface_resolution < 2:
+    if ns.surface_resolution is not None and ns.surface_resolution < 2:
         raise CliError("--surface-resolution: at least 2 vertices per side", 2)
+    lo, hi = daylight.MIN_ELEVATION, daylight.MAX_ELEVATION
+    if ns.sun_elevation is not None and not lo <= ns.sun_elevation <= hi:
+        raise CliError(
+            f"--sun-elevation {ns.sun_elevation:g}: give {lo:g} to {hi:g} degrees (the "
+            "physical sky has no sun below the horizon)",
+            2,
+        )
     ns.values = dict(parse_set(item) for item in ns.settings)
     ns.preset_values = load_preset(ns.preset) if ns.preset else None  # fail before any work
     if ns.blend is not None and not os.path.isfile(ns.blend):
@@ -226,18 +250,29 @@ def parse_args(args: list[str]) -> argparse.Namespace:
 
 
 def build_default_scene(args: argparse.Namespace):
-    """An empty file with the default snow scene; returns (scene, [material])."""
+    """An empty file with the built snow scene (--scene); returns (scene, [material])."""
     import bpy
 
+    from snow_addon.blender import landscape
     from snow_addon.blender import scene as snow_scene
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     surface = SURFACES[args.surface](snow_scene)
-    settings = dataclasses.replace(surface, resolution=args.surface_resolution, seed=args.seed)
-    elevation = DEFAULT_SUN[0] if args.sun_elevation is None else args.sun_elevation
-    azimuth = DEFAULT_SUN[1] if args.sun_azimuth is None else args.sun_azimuth
-    obj = snow_scene.default_scene(scene, settings, elevation, azimuth)
+    settings = dataclasses.replace(surface, seed=args.seed)
+    if args.scene == "landscape":
+        elevation, azimuth = landscape.SUN
+        elevation = elevation if args.sun_elevation is None else args.sun_elevation
+        azimuth = azimuth if args.sun_azimuth is None else args.sun_azimuth
+        layout = landscape.DEMO
+        if args.surface_resolution is not None:
+            layout = dataclasses.replace(layout, resolution=args.surface_resolution)
+        obj = landscape.landscape_scene(scene, settings, elevation, azimuth, layout)
+    else:
+        settings = dataclasses.replace(settings, resolution=args.surface_resolution or 256)
+        elevation = DEFAULT_SUN[0] if args.sun_elevation is None else args.sun_elevation
+        azimuth = DEFAULT_SUN[1] if args.sun_azimuth is None else args.sun_azimuth
+        obj = snow_scene.default_scene(scene, settings, elevation, azimuth)
     snow_scene.configure_render(
         scene,
         args.engine or DEFAULTS["engine"],
@@ -323,6 +358,7 @@ def bind_sun(scene, materials, elevation: float | None, azimuth: float | None):
         )
         rotation = direction.to_track_quat("Z", "Y").to_matrix().to_4x4()
         sun.matrix_world = Matrix.Translation(sun.matrix_world.translation) @ rotation
+    snow_scene.match_sky(scene, sun)  # a built scene's sky follows its sun (a file's world stays)
     for material in materials:
         drivers.bind_sun(material, sun)
         drivers.bind_camera(material, scene)  # the crystal level of detail of this render
@@ -496,12 +532,33 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+def set_exposure(scene, built: bool, args: argparse.Namespace) -> None:
+    """--exposure, or the exposure metered on the snow (--meter, and a built scene by
+    default: blender.metering); a file keeps its own otherwise."""
+    if args.exposure is not None:
+        scene.view_settings.exposure = args.exposure
+    elif args.meter or built:
+        from snow_addon.blender import metering
+
+        try:
+            scene.view_settings.exposure = metering.meter(scene)
+        except ValueError as exc:
+            raise CliError(f"--meter: {_first_line(exc)}") from None
+        print(f"render.py: exposure metered on the snow: {scene.view_settings.exposure:+.2f} EV")
+
+
 def main(argv: list[str]) -> int:
-    """Parse -> build or open the scene -> apply settings -> render; returns the exit status."""
+    """Parse -> build or open the scene -> apply settings -> expose -> render; returns the
+    exit status."""
     try:
         args = parse_args(script_args(argv))
+        built = args.blend is None and args.objects is None
+        import bpy
+
+        built = built and not bpy.data.filepath
         scene, materials, fresh = open_scene(args)
         apply_settings(scene, materials, fresh, args)
+        set_exposure(scene, built, args)
         render_frames(scene, args)
     except CliError as exc:
         print(f"render.py: error: {exc}", file=sys.stderr, flush=True)

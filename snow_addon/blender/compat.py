@@ -40,6 +40,25 @@ def material_uses_nodes(material: bpy.types.Material) -> bool:
     return bpy.app.version >= (5, 0, 0) or material.use_nodes
 
 
+#: The physical sky model of each Blender: Nishita (single scattering) on 4.x; 5.0 renamed it
+#: SINGLE_SCATTERING ("legacy") and added MULTIPLE_SCATTERING (Garcia Linan), its default.
+PHYSICAL_SKIES = ("NISHITA", "MULTIPLE_SCATTERING")
+
+
+def physical_sky_model() -> str:
+    """This Blender's physical sky model: the first of PHYSICAL_SKIES the Sky Texture offers
+    (Nishita on 4.2-4.5, Multiple Scattering on 5.x)."""
+    offered = bpy.types.ShaderNodeTexSky.bl_rna.properties["sky_type"].enum_items.keys()
+    return next(model for model in PHYSICAL_SKIES if model in offered)
+
+
+def physical_sky(tree: bpy.types.NodeTree) -> bpy.types.Node:
+    """A new Sky Texture node in ``tree`` set to :func:`physical_sky_model`."""
+    node = tree.nodes.new("ShaderNodeTexSky")
+    node.sky_type = physical_sky_model()
+    return node
+
+
 # -- compositor (glint bloom, issue 4) -------------------------------------------------------
 # 4.x: scene.use_nodes + scene.node_tree, a Composite node, CompositorNodeMixRGB/Math, Blur and
 # Glare settings as node properties. 5.0-5.2: a CompositorNodeTree group with a Group Output in

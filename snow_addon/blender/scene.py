@@ -12,16 +12,25 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from ..core import curvature, names, snowfield, surface, terrain
+from ..core import curvature, daylight, exposure, names, snowfield, surface, terrain
 from . import compat, drivers, mesh, shader, tracks
 
 SURFACE_NAME = "Snow Surface"
 SUN_NAME = "Snow Sun"
 WORLD_NAME = "Snow Sky"
 CAMERA_NAME = "Snow Camera"
-SUN_COLOR = (1.0, 0.95, 0.86)  # white-yellow sunlight (thesis section 1)
-SKY_ZENITH = (0.25, 0.45, 1.0)  # blue ambient from the sky
+SKY_NODE = "Snow Sky Texture"
+SUN_COLOR = (1.0, 0.95, 0.86)  # white-yellow sunlight (thesis section 1; the calibration's sun)
+SKY_ZENITH = (0.25, 0.45, 1.0)  # the gradient sky's blue ambient (scripts/calibrate.py)
 SKY_HORIZON = (0.75, 0.85, 1.0)
+#: Background strength of the physical sky of the built scenes; the sun lamp takes the same
+#: scale (core.daylight), which makes the 12-degree sun 9.5 W/m^2 of luminance, the old lamp's
+SKY_STRENGTH = 0.115
+#: The product's view transform: Blender's default since 4.0, so what users' scenes use; it
+#: rolls the highlights off (sunlit snow keeps its texture, sparkles clip and bloom)
+PRODUCT_VIEW = "AgX"
+#: The Thesis figures' view transform: the thesis's display (values clip at 1)
+THESIS_VIEW = "Standard"
 
 
 @dataclass(frozen=True)
@@ -53,10 +62,6 @@ DRIFTED_SURFACE = SurfaceSettings(amplitude=0.15, drift_amplitude=0.25, drift_sc
 #: 30 degrees off the view. Chosen by rendering every surface type under the same low sun
 #: (docs/figures/surface_types.png): the ripples give a low sun something to rake across.
 PRODUCT_SURFACE = SurfaceSettings(surface_type="wind_packed", wind_direction=30.0)
-#: Exposure of the default scene, stops: sunlit snow towards a low sun reflects up to ~1.5x
-#: its nadir value (real snow's forward scattering, core.snow_optics), which clips to flat
-#: white at 0 EV in the Standard view; -1 EV exposes for the snow, as a photographer does.
-SNOW_EXPOSURE = -1.0
 
 
 def field_settings(settings: SurfaceSettings) -> snowfield.FieldSettings | None:
@@ -229,17 +234,22 @@ def sun_direction(elevation_deg: float, azimuth_deg: float) -> Vector:
     return Vector((math.cos(e) * math.sin(a), math.cos(e) * math.cos(a), math.sin(e)))
 
 
-def ensure_sun(scene: bpy.types.Scene, elevation_deg=12.0, azimuth_deg=0.0, strength=10.0):
-    """The scene's "Snow Sun" (created once), pointed from the given direction."""
+def ensure_sun(scene: bpy.types.Scene, elevation_deg=12.0, azimuth_deg=0.0, strength=None):
+    """The scene's "Snow Sun" (created once), pointed from the given direction, with the colour
+    of the physical sky's sun at that elevation (core.daylight) and its strength in W/m^2
+    (None: the sky's own sun at SKY_STRENGTH). ValueError for an elevation the sky has no sun
+    at (core.daylight.MIN_ELEVATION..MAX_ELEVATION), before anything changes."""
+    irradiance = SKY_STRENGTH * daylight.sun_irradiance(compat.physical_sky_model(), elevation_deg)
     obj = bpy.data.objects.get(SUN_NAME)
     if obj is None or obj.type != "LIGHT" or obj.data.type != "SUN":
         light = bpy.data.lights.new(SUN_NAME, "SUN")
         obj = bpy.data.objects.new(SUN_NAME, light)
     if scene.collection.objects.get(obj.name) is None and obj.name not in scene.objects:
         scene.collection.objects.link(obj)
-    obj.data.color = SUN_COLOR
-    obj.data.energy = strength
-    obj.data.angle = math.radians(0.53)
+    peak = float(irradiance.max())
+    obj.data.color = tuple(irradiance / peak)
+    obj.data.energy = peak if strength is None else strength
+    obj.data.angle = math.radians(0.545)  # the sky's sun disc (Blender's default sun size)
     obj.rotation_mode = "XYZ"
     obj.rotation_euler = (
         sun_direction(elevation_deg, azimuth_deg).to_track_quat("Z", "Y").to_euler()
@@ -247,8 +257,57 @@ def ensure_sun(scene: bpy.types.Scene, elevation_deg=12.0, azimuth_deg=0.0, stre
     return obj
 
 
-def ensure_sky(scene: bpy.types.Scene, strength: float = 0.7) -> bpy.types.World:
-    """A blue sky world: pale at the horizon, deeper blue at the zenith."""
+def toward_sun(sun: bpy.types.Object) -> tuple[float, float]:
+    """(elevation, azimuth) in degrees of the direction a Sun lamp's light comes from (its
+    local +Z; azimuth as in :func:`sun_direction`)."""
+    z = Vector(sun.matrix_world.col[2][:3]).normalized()
+    return math.degrees(math.asin(max(-1.0, min(1.0, z.z)))), math.degrees(math.atan2(z.x, z.y))
+
+
+def ensure_sky(scene: bpy.types.Scene, sun: bpy.types.Object | None = None) -> bpy.types.World:
+    """The "Snow Sky" world: Blender's physical sky (compat.physical_sky) with its own sun disc
+    off, its sun where ``sun`` (default: the scene's Snow Sun) shines from, so the lamp is the
+    one sun and the sky is the light in its shadows (match_sky)."""
+    world = bpy.data.worlds.get(WORLD_NAME) or bpy.data.worlds.new(WORLD_NAME)
+    tree = compat.node_tree(world)
+    tree.nodes.clear()
+    sky = compat.physical_sky(tree)
+    sky.name = sky.label = SKY_NODE
+    sky.sun_disc = False  # the lamp carries the sun's light: one sun, sharp shadows
+    bg = tree.nodes.new("ShaderNodeBackground")
+    out = tree.nodes.new("ShaderNodeOutputWorld")
+    tree.links.new(sky.outputs["Color"], bg.inputs["Color"])
+    tree.links.new(bg.outputs["Background"], out.inputs["Surface"])
+    for i, n in enumerate((sky, bg, out)):
+        n.location = (i * 260.0, 0.0)
+    scene.world = world
+    sun = sun or bpy.data.objects.get(SUN_NAME) or ensure_sun(scene)
+    match_sky(scene, sun)
+    return world
+
+
+def match_sky(scene: bpy.types.Scene, sun: bpy.types.Object) -> bool:
+    """Point the Snow Sky's sun where the lamp ``sun`` shines from and scale the sky so that
+    lamp and sky keep the physical model's balance (the lamp's luminance over the model sun's
+    at that elevation). False (nothing changed) when the scene's world is not the Snow Sky,
+    e.g. a user's own world."""
+    world = scene.world
+    tree = world.node_tree if world is not None and world.name == WORLD_NAME else None
+    sky = tree.nodes.get(SKY_NODE) if tree is not None else None
+    if sky is None:
+        return False
+    elevation, azimuth = toward_sun(sun)
+    elevation = min(max(elevation, daylight.MIN_ELEVATION), daylight.MAX_ELEVATION)
+    sky.sun_elevation, sky.sun_rotation = math.radians(elevation), math.radians(azimuth % 360.0)
+    model = exposure.luminance(daylight.sun_irradiance(compat.physical_sky_model(), elevation))
+    lamp = exposure.luminance(np.array(sun.data.color) * sun.data.energy)
+    tree.nodes["Background"].inputs["Strength"].default_value = float(lamp / model)
+    return True
+
+
+def ensure_gradient_sky(scene: bpy.types.Scene, strength: float = 0.7) -> bpy.types.World:
+    """A flat blue world, pale at the horizon and deeper blue at the zenith: the light that
+    scripts/calibrate.py's measurements were taken under (the built scenes use ensure_sky)."""
     world = bpy.data.worlds.get(WORLD_NAME) or bpy.data.worlds.new(WORLD_NAME)
     tree = compat.node_tree(world)
     tree.nodes.clear()
@@ -294,12 +353,14 @@ def configure_render(
     engine: str = "cycles",
     samples: int = 32,
     resolution: tuple[int, int] = (480, 270),
+    view: str = PRODUCT_VIEW,
 ) -> None:
-    """Render settings for snow: Standard view transform (AgX/Filmic wash prism colours out)."""
+    """Render settings for snow: the ``view`` transform (AgX, the product's; Standard for the
+    thesis's figures), no look, no denoiser (it erases single-pixel sparkles)."""
     scene.render.engine = compat.engine_id(engine)
     scene.render.resolution_x, scene.render.resolution_y = resolution
     scene.render.resolution_percentage = 100
-    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.view_transform = view
     scene.view_settings.look = "None"
     if scene.render.engine == "CYCLES":
         scene.cycles.device = "CPU"
@@ -335,14 +396,15 @@ def default_scene(
     sun_elevation=12.0,
     sun_azimuth=0.0,
 ) -> bpy.types.Object:
-    """The thesis scene: a snow surface, a low sun ahead of the camera, blue sky."""
+    """The thesis scene: a snow surface, a low sun ahead of the camera, the physical sky
+    matched to it, exposure 0 EV (meter it with blender.metering)."""
+    sun = ensure_sun(scene, sun_elevation, sun_azimuth)  # first: a bad elevation changes nothing
     obj = add_snow_surface(scene, settings)
-    sun = ensure_sun(scene, sun_elevation, sun_azimuth)
-    ensure_sky(scene)
+    ensure_sky(scene, sun)
     ensure_camera(scene)
     drivers.bind_sun(obj.active_material, sun)
     drivers.bind_camera(obj.active_material, scene)
-    scene.view_settings.exposure = SNOW_EXPOSURE
+    scene.view_settings.exposure = 0.0
     return obj
 
 
