@@ -4,9 +4,10 @@ core/daylight.py's table.
 
     python scripts/sky_table.py            (prints the table of this Blender's sky model)
 
-The sun disc is rendered head-on through a camera whose view holds the whole disc, once with
-the disc and once without; the difference, summed over the pixels times each pixel's solid
-angle, is the disc's irradiance. Camera rays only (Cycles, 16 samples): no light sampling.
+A white Lambertian plane (Diffuse BSDF, albedo 1) faces the sun; its radiance is E / pi, so the
+sun disc's irradiance is pi times the plane's value with the disc less its value without.
+This is the light the disc gives in Cycles (which lights with the disc's centre radiance, a
+few per cent more than the limb-darkened disc the camera sees).
 """
 
 from __future__ import annotations
@@ -17,30 +18,30 @@ import sys
 import common  # the repository root on sys.path
 
 ELEVATIONS = (1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 20, 25, 30, 40, 50, 60, 70, 80, 90)
-PIXELS = 64
 
 
-def disc_irradiance(scene, sky, camera, elevation: float):
-    """(3,) irradiance of the sky's sun disc normal to the beam at ``elevation`` degrees."""
+def disc_irradiance(scene, sky, plane, elevation: float):
+    """(3,) irradiance of the sky's sun disc normal to the beam at ``elevation`` degrees, read
+    off ``plane`` (white Lambertian, seen by the scene's camera), which is turned to face it."""
     import numpy as np
 
     from snow_addon.blender import scene as snow_scene
 
     sky.sun_elevation, sky.sun_rotation = math.radians(elevation), 0.0
-    fov = 3.0 * sky.sun_size
-    camera.data.lens_unit, camera.data.angle = "FOV", fov
-    camera.rotation_euler = (
-        snow_scene.sun_direction(elevation, 0.0).to_track_quat("-Z", "Y").to_euler()
-    )
-    images = []
+    towards = snow_scene.sun_direction(elevation, 0.0)
+    plane.rotation_euler = towards.to_track_quat("Z", "Y").to_euler()
+    camera = scene.camera
+    camera.location = 3.0 * towards
+    camera.rotation_euler = (-towards).to_track_quat("-Z", "Y").to_euler()
+    values = []
     for disc in (True, False):
         sky.sun_disc = disc
-        images.append(snow_scene.render_pixels(scene)[..., :3].astype(np.float64))
-    pixel = (2.0 * math.tan(fov / 2.0) / PIXELS) ** 2  # solid angle per pixel near the axis
-    return (images[0] - images[1]).sum(axis=(0, 1)) * pixel
+        values.append(snow_scene.render_pixels(scene)[..., :3].astype(np.float64).mean((0, 1)))
+    return math.pi * (values[0] - values[1])
 
 
-def main() -> int:
+def measuring_scene():
+    """(scene, sky node, plane): an empty file with the physical sky, a white plane, a camera."""
     import bpy
 
     from snow_addon.blender import compat
@@ -49,7 +50,7 @@ def main() -> int:
     scene = bpy.context.scene
     scene.render.engine = "CYCLES"
     scene.cycles.samples, scene.cycles.use_denoising = 16, False
-    scene.render.resolution_x = scene.render.resolution_y = PIXELS
+    scene.render.resolution_x = scene.render.resolution_y = 8
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
     world = bpy.data.worlds.new("Measure")
@@ -61,13 +62,33 @@ def main() -> int:
     tree.links.new(sky.outputs["Color"], background.inputs["Color"])
     tree.links.new(background.outputs["Background"], out.inputs["Surface"])
     scene.world = world
+    white = bpy.data.materials.new("White")
+    nodes = compat.node_tree(white)
+    nodes.nodes.clear()
+    diffuse = nodes.nodes.new("ShaderNodeBsdfDiffuse")
+    diffuse.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    output = nodes.nodes.new("ShaderNodeOutputMaterial")
+    nodes.links.new(diffuse.outputs["BSDF"], output.inputs["Surface"])
+    me = bpy.data.meshes.new("Plane")
+    me.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
+    me.materials.append(white)
+    plane = bpy.data.objects.new("Plane", me)
+    scene.collection.objects.link(plane)
     camera = bpy.data.objects.new("Measure", bpy.data.cameras.new("Measure"))
+    camera.data.type, camera.data.ortho_scale = "ORTHO", 0.5
     scene.collection.objects.link(camera)
     scene.camera = camera
+    return scene, sky, plane
+
+
+def main() -> int:
+    import bpy
+
+    scene, sky, plane = measuring_scene()
     print(f"# {sky.sky_type}, Blender {bpy.app.version_string}")
     for elevation in ELEVATIONS:
         with common.renders_to_stderr():
-            r, g, b = disc_irradiance(scene, sky, camera, elevation)
+            r, g, b = disc_irradiance(scene, sky, plane, elevation)
         print(f"    ({elevation}, {r:.4g}, {g:.4g}, {b:.4g}),", flush=True)
     return 0
 

@@ -14,7 +14,17 @@ from bpy.props import EnumProperty, FloatProperty, StringProperty
 from bpy_extras.object_utils import AddObjectHelper, object_data_add
 
 from . import presets, properties
-from .blender import compat, compositor, cover, coverage, drivers, geonodes, mesh, shader
+from .blender import (
+    compat,
+    compositor,
+    cover,
+    coverage,
+    drivers,
+    geonodes,
+    mesh,
+    metering,
+    shader,
+)
 from .blender import scene as snow_scene
 from .blender import tracks as blender_tracks
 from .blender.materials import is_snow_material, object_snow_material, snow_materials
@@ -602,6 +612,26 @@ class SNOW_OT_setup_bloom(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class SNOW_OT_meter_exposure(bpy.types.Operator):
+    """Set the scene's exposure as a photographer meters snow: a small test render, the
+    median of the snow pixels placed +1.7 EV over mid-grey (sparkles may clip, as real ones do)"""
+
+    bl_idname = "snow.meter_exposure"
+    bl_label = "Meter Exposure on Snow"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        scene = context.scene
+        try:
+            ev = metering.meter(scene)
+        except (ValueError, RuntimeError) as exc:
+            self.report({"ERROR"}, f"Exposure not metered: {exc}")
+            return {"CANCELLED"}
+        scene.view_settings.exposure = ev
+        self.report({"INFO"}, f"Exposure {ev:+.2f} EV: the snow sits 1.7 stops over mid-grey")
+        return {"FINISHED"}
+
+
 class SNOW_OT_reset_defaults(bpy.types.Operator):
     """Reset the shading parameters of the active snow material to the thesis defaults"""
 
@@ -881,6 +911,7 @@ CLASSES = (
     SNOW_OT_rebuild_surface,
     SNOW_OT_sun_from_active,
     SNOW_OT_setup_bloom,
+    SNOW_OT_meter_exposure,
     SNOW_OT_reset_defaults,
     SNOW_OT_preset_apply,
     SNOW_OT_preset_save,

@@ -310,8 +310,12 @@ class SNOW_PT_render(_SubPanel, bpy.types.Panel):
         scene = context.scene
         col.prop(scene.render, "engine")
         col.prop(scene.view_settings, "view_transform")
-        if scene.view_settings.view_transform != "Standard":
-            _explain(col, "Standard keeps prism colours; AgX and Filmic wash them out", "INFO")
+        if scene.view_settings.view_transform == "Standard":
+            _explain(col, "Standard clips sunlit snow flat: it is for the thesis figures", "INFO")
+        else:
+            _explain(col, "AgX keeps the snow's highlights; sparkles clip and bloom", "INFO")
+        col.prop(scene.view_settings, "exposure")
+        col.operator("snow.meter_exposure", icon="LIGHT_SUN")
         if scene.render.engine == "CYCLES" and hasattr(scene, "cycles"):
             col.prop(scene.cycles, "samples")
             col.prop(scene.cycles, "use_denoising")

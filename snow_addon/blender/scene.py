@@ -259,8 +259,10 @@ def ensure_sun(scene: bpy.types.Scene, elevation_deg=12.0, azimuth_deg=0.0, stre
 
 def toward_sun(sun: bpy.types.Object) -> tuple[float, float]:
     """(elevation, azimuth) in degrees of the direction a Sun lamp's light comes from (its
-    local +Z; azimuth as in :func:`sun_direction`)."""
-    z = Vector(sun.matrix_world.col[2][:3]).normalized()
+    local +Z; azimuth as in :func:`sun_direction`). A free lamp's own rotation is read (its
+    world matrix waits for a depsgraph update); a parented or constrained one's world matrix."""
+    free = sun.parent is None and not len(sun.constraints)
+    z = Vector((sun.matrix_basis if free else sun.matrix_world).col[2][:3]).normalized()
     return math.degrees(math.asin(max(-1.0, min(1.0, z.z)))), math.degrees(math.atan2(z.x, z.y))
 
 
