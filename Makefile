@@ -30,7 +30,7 @@ PYTEST_ARGS ?=
 	touch $@
 
 demo: .venv-4.2/.installed
-	.venv-4.2/bin/python scripts/render.py --output renders/demo.png
+	.venv-4.2/bin/python scripts/render.py --output renders/demo.png --resolution 960x540 --samples 16
 
 test: $(foreach v,$(VERSIONS),.venv-$(v)/.installed)
 	@fail=0; for v in $(VERSIONS); do \

@@ -40,6 +40,9 @@ FIG20_ANGLES = (100.0, 130.0, 160.0)  # V-L angles of Figure 20 b-d at the image
 HERO_SUN = (14.0, 25.0)  # Figure 21: low sun ahead and to the right, prisms and translucency
 CAMERA = {"location": (0.0, -2.6, 1.1), "target": (0.0, 0.6, 0.15), "lens": 32.0}
 FLAT_IRRADIANCE = 1.0  # W/m^2 on level ground for every sun position: one exposure for all
+#: the README hero: what `make demo` renders (Makefile)
+DEMO_ARGS = ["--resolution", "960x540", "--samples", "16"]
+THESIS_EXPOSURE = -1.0  # stops: the thesis figures' exposure (Standard view) as before issue 32
 
 
 @dataclass(frozen=True)
@@ -195,13 +198,16 @@ class Studio:
         from snow_addon.blender import scene as snow_scene
 
         self.cli, self.mesh, self.shader, self.tmp = cli, mesh, shader, tmp
+        self.snow_scene = snow_scene
         w, h = q.size
         options = (
             f"--engine cycles --samples {q.samples} --resolution {w}x{h} "
-            f"--surface thesis --surface-resolution {q.surface}"
+            f"--scene patch --surface thesis --surface-resolution {q.surface}"
         )
         args = cli.parse_args(["--output", os.path.join(tmp, "unused.png"), *options.split()])
         self.scene, (self.material,), _ = cli.open_scene(args)
+        self.scene.view_settings.view_transform = snow_scene.THESIS_VIEW  # the thesis's display
+        self.scene.view_settings.exposure = THESIS_EXPOSURE
         self.camera = snow_scene.ensure_camera(self.scene, **CAMERA)
         self.surface = self.scene.objects[snow_scene.SURFACE_NAME]
         self.k = mesh.read_attribute(self.surface.data, names.ATTR_CURVATURE)
@@ -214,6 +220,7 @@ class Studio:
         self.shader.set_params(self.material, {**THESIS, **dict(values)})
         lamp = self.cli.bind_sun(self.scene, [self.material], *sun)
         lamp.data.energy = FLAT_IRRADIANCE / math.sin(math.radians(sun[0]))
+        self.snow_scene.match_sky(self.scene, lamp)  # the sky keeps the physical model's balance
         self.mesh.write_attributes(
             self.surface.data, {names.ATTR_CURVATURE: self.k if k is None else k}
         )
@@ -365,7 +372,7 @@ def product_render(q: Quality, out: str) -> list[str]:
             "--sun-azimuth",
             str(HERO_SUN[1]),
         ],
-        ["--output", demo, *quick],
+        ["--output", demo, *(quick or DEMO_ARGS)],
     ]
     for args in runs:
         _cli_render(cli, args)
@@ -418,20 +425,23 @@ def glint_shadow(q: Quality, out: str) -> str:
     import matplotlib.pyplot as plt
     import render as cli
 
-    from snow_addon.blender import compat, mesh, shader
+    from snow_addon.blender import compat, mesh, metering, shader
     from snow_addon.blender import scene as snow_scene
 
     quick = ["--surface-resolution", str(q.surface)] if q is QUICK else []
     size = f"{q.size[0]}x{q.size[1]}"
     args = cli.parse_args(
         ["--output", "unused.png", "--resolution", size, "--samples", str(q.samples), *quick]
+        + ["--scene", "patch"]
     )
     scene, materials, _ = cli.open_scene(args)
     sun = cli.bind_sun(scene, materials, *SHADOW_SUN)
     sun.data.energy *= math.sin(math.radians(cli.DEFAULT_SUN[0])) / math.sin(
         math.radians(SHADOW_SUN[0])
     )  # the default scene's irradiance on level snow
+    snow_scene.match_sky(scene, sun)
     snow_scene.ensure_camera(scene, **SHADOW_CAMERA)
+    scene.view_settings.exposure = metering.meter(scene)
     (x, y), edge = SHADOW_BOX
     snow = mesh.read_vertices(scene.objects[snow_scene.SURFACE_NAME].data)
     ground = snow[np.argmin(np.hypot(snow[:, 0] - x, snow[:, 1] - y)), 2]
