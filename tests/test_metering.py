@@ -51,18 +51,15 @@ def test_the_edge_fade_is_one_inside_and_zero_on_the_edge():
 
 bpy = pytest.importorskip("bpy")
 
-from snow_addon.blender import landscape, metering  # noqa: E402
+from snow_addon.blender import landscape, metering, shader  # noqa: E402
 from snow_addon.blender import scene as snow_scene  # noqa: E402
-from snow_addon.blender import shader  # noqa: E402
 
 SMALL = landscape.Landscape(resolution=64)
 SIZE = (160, 90)
 
 
 def _demo(scene):
-    obj = landscape.landscape_scene(
-        scene, snow_scene.PRODUCT_SURFACE, *landscape.SUN, layout=SMALL
-    )
+    obj = landscape.landscape_scene(scene, snow_scene.PRODUCT_SURFACE, *landscape.SUN, layout=SMALL)
     snow_scene.configure_render(scene, "cycles", 4, SIZE)
     return obj
 
