@@ -140,3 +140,13 @@ def test_the_demo_is_agx_one_sun_no_mesh_edge_and_unclipped_snow(blank):
     shown = snow_scene.render_pixels(blank)[..., :3]
     p99 = np.percentile(shown[mask].max(axis=1), 99.0)
     assert p99 < 250 / 255, p99
+
+
+def test_the_meter_exposure_operator_sets_the_metered_ev_or_says_why_not(addon):
+    scene = addon
+    with pytest.raises(RuntimeError, match="no camera"):
+        bpy.ops.snow.meter_exposure()
+    assert scene.view_settings.exposure == 0.0
+    _demo(scene)
+    assert bpy.ops.snow.meter_exposure() == {"FINISHED"}
+    assert scene.view_settings.exposure == pytest.approx(metering.meter(scene), abs=1e-4)

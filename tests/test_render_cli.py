@@ -59,6 +59,9 @@ def _error(capsys, argv):
         (["--blend", "/nonexistent/snow.blend"], 1, "no such file"),
         (["--preset", "no_such_preset"], 2, "no_such_preset"),
         (["--surface-resolution", "1"], 2, "at least 2"),
+        (["--sun-elevation", "-3"], 2, "below the horizon"),
+        (["--meter", "--exposure", "1"], 2, "not allowed with"),
+        (["--scene", "valley"], 2, "valley"),
     ],
 )
 def test_bad_arguments_exit_with_one_line(capsys, tmp_path, args, code, words):
@@ -178,7 +181,7 @@ def test_cli_renders_a_non_blank_png_and_two_frames(tmp_path):
     assert px.shape == (27, 48, 4)
     sky, ground = px[-3:, :, :3], px[:8, :, :3]  # Blender's rows run bottom to top
     assert ground.mean() > 0.3 and ground.std() > 0.01  # lit, textured snow
-    assert (sky[..., 2] > sky[..., 0]).all()  # blue sky
+    assert (sky[:, :24, 2] > sky[:, :24, 0]).all()  # blue sky, away from the sun (to the right)
     proc = _run_cli(["--output", str(tmp_path / "f.png"), "--frames", "1-2", *TINY], tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "frame 2 (2/2)" in proc.stdout
@@ -280,6 +283,37 @@ def test_blender_form_applies_snow_to_objects_of_the_open_file(tmp_path, blank):
     assert a.shape == b.shape == (27, 48, 4)
     changed = np.abs(a[..., :3] - b[..., :3]).max(axis=-1) > 0.02
     assert 0.02 < changed.mean() < 0.9  # the two objects changed, the background did not
+
+
+@bpy_needed
+def test_exposure_built_scenes_metered_files_their_own_unless_asked(tmp_path, blank):
+    """A built scene: AgX, exposure metered on the snow (or --exposure); a file keeps its own
+    view and exposure, and --meter meters it."""
+    import bpy
+
+    from snow_addon.blender import metering
+
+    built = ["render.py", "--scene", "patch", "--surface-resolution", "8", *TINY]
+    assert cli.main([*built, "--output", str(tmp_path / "a.png")]) == 0
+    scene = bpy.context.scene
+    assert scene.view_settings.view_transform == "AgX"
+    assert scene.view_settings.exposure == pytest.approx(metering.meter(scene), abs=1e-4)
+    assert cli.main([*built, "--exposure", "-0.5", "--output", str(tmp_path / "b.png")]) == 0
+    assert bpy.context.scene.view_settings.exposure == -0.5
+    blend = tmp_path / "scene.blend"
+    _save_cube_and_monkey(blend)
+    bpy.context.scene.view_settings.view_transform = "Standard"
+    bpy.context.scene.view_settings.exposure = 0.7
+    bpy.ops.wm.save_mainfile()
+    own = ["render.py", "--blend", str(blend), "--objects", "Cube,Suzanne", *TINY]
+    assert cli.main([*own, "--output", str(tmp_path / "c.png")]) == 0
+    scene = bpy.context.scene
+    assert scene.view_settings.view_transform == "Standard"
+    assert scene.view_settings.exposure == pytest.approx(0.7)
+    assert cli.main([*own, "--meter", "--output", str(tmp_path / "d.png")]) == 0
+    scene = bpy.context.scene
+    assert scene.view_settings.exposure != pytest.approx(0.7, abs=0.05)
+    assert scene.view_settings.exposure == pytest.approx(metering.meter(scene), abs=1e-4)
 
 
 # -- EXR ----------------------------------------------------------------------------------

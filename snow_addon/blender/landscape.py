@@ -39,7 +39,7 @@ class Landscape:
     post_height: float = 1.2
     post_radius: float = 0.05
     camera: dict = dataclasses.field(
-        default_factory=lambda: {"location": (0.0, -6.0, 1.55), "target": (0.4, 12.0, 0.2)}
+        default_factory=lambda: {"location": (0.0, -6.0, 1.55), "target": (0.4, 12.0, -0.6)}
     )
     lens: float = 28.0
 
@@ -47,7 +47,7 @@ class Landscape:
 DEMO = Landscape()
 #: the demo's sun (elevation, azimuth in degrees): low, ahead and to the right of the camera,
 #: so the posts' shadows run towards the eye across the ski track
-SUN = (10.0, 35.0)
+SUN = (12.0, 35.0)
 
 
 def near_shape(layout: Landscape):
