@@ -198,7 +198,6 @@ class Studio:
         from snow_addon.blender import scene as snow_scene
 
         self.cli, self.mesh, self.shader, self.tmp = cli, mesh, shader, tmp
-        self.snow_scene = snow_scene
         w, h = q.size
         options = (
             f"--engine cycles --samples {q.samples} --resolution {w}x{h} "
@@ -206,7 +205,12 @@ class Studio:
         )
         args = cli.parse_args(["--output", os.path.join(tmp, "unused.png"), *options.split()])
         self.scene, (self.material,), _ = cli.open_scene(args)
-        self.scene.view_settings.view_transform = snow_scene.THESIS_VIEW  # the thesis's display
+        # the thesis's light and display: its white-yellow sun under a blue ambient sky, the
+        # Standard view (the physical sky's low sun, warm and without a white balance on 4.2,
+        # turns the thesis's snow the colour of sand)
+        snow_scene.ensure_gradient_sky(self.scene)
+        self.scene.objects[snow_scene.SUN_NAME].data.color = snow_scene.SUN_COLOR
+        self.scene.view_settings.view_transform = snow_scene.THESIS_VIEW
         self.scene.view_settings.exposure = THESIS_EXPOSURE
         self.camera = snow_scene.ensure_camera(self.scene, **CAMERA)
         self.surface = self.scene.objects[snow_scene.SURFACE_NAME]
@@ -220,7 +224,6 @@ class Studio:
         self.shader.set_params(self.material, {**THESIS, **dict(values)})
         lamp = self.cli.bind_sun(self.scene, [self.material], *sun)
         lamp.data.energy = FLAT_IRRADIANCE / math.sin(math.radians(sun[0]))
-        self.snow_scene.match_sky(self.scene, lamp)  # the sky keeps the physical model's balance
         self.mesh.write_attributes(
             self.surface.data, {names.ATTR_CURVATURE: self.k if k is None else k}
         )

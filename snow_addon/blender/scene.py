@@ -20,8 +20,8 @@ SUN_NAME = "Snow Sun"
 WORLD_NAME = "Snow Sky"
 CAMERA_NAME = "Snow Camera"
 SKY_NODE = "Snow Sky Texture"
-SUN_COLOR = (1.0, 0.95, 0.86)  # white-yellow sunlight (thesis section 1; the calibration's sun)
-SKY_ZENITH = (0.25, 0.45, 1.0)  # the gradient sky's blue ambient (scripts/calibrate.py)
+SUN_COLOR = (1.0, 0.95, 0.86)  # white-yellow sunlight (thesis section 1): the Thesis figures'
+SKY_ZENITH = (0.25, 0.45, 1.0)  # the gradient sky's blue ambient (Thesis figures, calibrate.py)
 SKY_HORIZON = (0.75, 0.85, 1.0)
 #: Background strength of the physical sky of the built scenes; the sun lamp takes the same
 #: scale (core.daylight), which makes the 12-degree sun 9.5 W/m^2 of luminance, the old lamp's
@@ -308,8 +308,9 @@ def match_sky(scene: bpy.types.Scene, sun: bpy.types.Object) -> bool:
 
 
 def ensure_gradient_sky(scene: bpy.types.Scene, strength: float = 0.7) -> bpy.types.World:
-    """A flat blue world, pale at the horizon and deeper blue at the zenith: the light that
-    scripts/calibrate.py's measurements were taken under (the built scenes use ensure_sky)."""
+    """A flat blue world, pale at the horizon and deeper blue at the zenith: the thesis's
+    ambient light, for the Thesis figures and scripts/calibrate.py (the built scenes use
+    ensure_sky)."""
     world = bpy.data.worlds.get(WORLD_NAME) or bpy.data.worlds.new(WORLD_NAME)
     tree = compat.node_tree(world)
     tree.nodes.clear()
