@@ -403,7 +403,7 @@ def crystal_lod(q: Quality, out: str, hero_args: list[str]) -> str:
             _cli_render(cli, ["--output", path, *args[2:]])
             images[label] = matplotlib.image.imread(path)
     h, w = next(iter(images.values())).shape[:2]
-    far = (slice(int(0.44 * h), int(0.62 * h)), slice(int(0.35 * w), int(0.65 * w)))
+    far = (slice(int(0.34 * h), int(0.46 * h)), slice(int(0.25 * w), int(0.55 * w)))
     fig, axes = plt.subplots(2, 2, figsize=(12, 6.4), constrained_layout=True)
     for column, (label, img) in enumerate(images.items()):
         axes[0, column].imshow(img)

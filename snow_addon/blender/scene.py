@@ -239,7 +239,7 @@ def ensure_sun(scene: bpy.types.Scene, elevation_deg=12.0, azimuth_deg=0.0, stre
     of the physical sky's sun at that elevation (core.daylight) and its strength in W/m^2
     (None: the sky's own sun at SKY_STRENGTH). ValueError for an elevation the sky has no sun
     at (core.daylight.MIN_ELEVATION..MAX_ELEVATION), before anything changes."""
-    irradiance = SKY_STRENGTH * daylight.sun_irradiance(compat.physical_sky_model(), elevation_deg)
+    irradiance = SKY_STRENGTH * _balanced_sun(elevation_deg)
     obj = bpy.data.objects.get(SUN_NAME)
     if obj is None or obj.type != "LIGHT" or obj.data.type != "SUN":
         light = bpy.data.lights.new(SUN_NAME, "SUN")
@@ -266,21 +266,34 @@ def toward_sun(sun: bpy.types.Object) -> tuple[float, float]:
     return math.degrees(math.asin(max(-1.0, min(1.0, z.z)))), math.degrees(math.atan2(z.x, z.y))
 
 
+def _balanced_sun(elevation: float) -> np.ndarray:
+    """(3,) the physical sky's sun irradiance at ``elevation`` through the Daylight white
+    balance (core.daylight)."""
+    model = compat.physical_sky_model()
+    return daylight.sun_irradiance(model, elevation) * daylight.white_balance(model)
+
+
 def ensure_sky(scene: bpy.types.Scene, sun: bpy.types.Object | None = None) -> bpy.types.World:
     """The "Snow Sky" world: Blender's physical sky (compat.physical_sky) with its own sun disc
     off, its sun where ``sun`` (default: the scene's Snow Sun) shines from, so the lamp is the
-    one sun and the sky is the light in its shadows (match_sky)."""
+    one sun and the sky is the light in its shadows (match_sky), seen through the Daylight
+    white balance that the lamp's colour has too (core.daylight.white_balance)."""
     world = bpy.data.worlds.get(WORLD_NAME) or bpy.data.worlds.new(WORLD_NAME)
     tree = compat.node_tree(world)
     tree.nodes.clear()
     sky = compat.physical_sky(tree)
     sky.name = sky.label = SKY_NODE
     sky.sun_disc = False  # the lamp carries the sun's light: one sun, sharp shadows
+    balance = tree.nodes.new("ShaderNodeVectorMath")  # the Daylight white balance, per channel
+    balance.name = balance.label = "Daylight White Balance"
+    balance.operation = "MULTIPLY"
+    balance.inputs[1].default_value = tuple(daylight.white_balance(sky.sky_type))
     bg = tree.nodes.new("ShaderNodeBackground")
     out = tree.nodes.new("ShaderNodeOutputWorld")
-    tree.links.new(sky.outputs["Color"], bg.inputs["Color"])
+    tree.links.new(sky.outputs["Color"], balance.inputs[0])
+    tree.links.new(balance.outputs["Vector"], bg.inputs["Color"])
     tree.links.new(bg.outputs["Background"], out.inputs["Surface"])
-    for i, n in enumerate((sky, bg, out)):
+    for i, n in enumerate((sky, balance, bg, out)):
         n.location = (i * 260.0, 0.0)
     scene.world = world
     sun = sun or bpy.data.objects.get(SUN_NAME) or ensure_sun(scene)
@@ -301,7 +314,7 @@ def match_sky(scene: bpy.types.Scene, sun: bpy.types.Object) -> bool:
     elevation, azimuth = toward_sun(sun)
     elevation = min(max(elevation, daylight.MIN_ELEVATION), daylight.MAX_ELEVATION)
     sky.sun_elevation, sky.sun_rotation = math.radians(elevation), math.radians(azimuth % 360.0)
-    model = exposure.luminance(daylight.sun_irradiance(compat.physical_sky_model(), elevation))
+    model = exposure.luminance(_balanced_sun(elevation))
     lamp = exposure.luminance(np.array(sun.data.color) * sun.data.energy)
     tree.nodes["Background"].inputs["Strength"].default_value = float(lamp / model)
     return True

@@ -7,6 +7,9 @@ built scenes turn it off and give its light to a Sun lamp: the lamp's colour and
 the disc's irradiance, so sky and sun keep the model's balance (the blue of the shadows is
 the sky's light where the sun's is blocked).
 
+Both are seen through white_balance, a camera's Daylight white balance (the renders have none:
+without it a midday sun renders cream and snow under a 25-degree sun the colour of sand).
+
 SUN_IRRADIANCE: the disc's irradiance normal to the beam, linear Rec.709 RGB in the sky
 texture's units (Background strength 1, sun intensity 1, default air, dust/aerosol and ozone,
 altitude as Blender defaults it), against the sun's elevation in degrees. Measured by
@@ -81,3 +84,11 @@ def sun_irradiance(model: str, elevation: float) -> np.ndarray:
         )
     rows = np.asarray(table, dtype=np.float64)
     return np.array([np.interp(elevation, rows[:, 0], rows[:, c]) for c in (1, 2, 3)])
+
+
+def white_balance(model: str) -> np.ndarray:
+    """(3,) channel gains of a camera's Daylight white balance for ``model``'s sky: they turn
+    its midday sun (elevation 90) neutral at the same luminance (Rec.709), as a Daylight
+    preset neutralises direct midday sun; a low sun stays warm, the sky stays blue."""
+    noon = sun_irradiance(model, MAX_ELEVATION)
+    return float(noon @ np.array((0.2126, 0.7152, 0.0722))) / noon
