@@ -27,7 +27,9 @@ class Landscape:
     from its edges its relief fades onto the swell; ``extent``: the far field's half side (the
     horizon: at 2 km a 1.6 m eye sees the ground within 0.05 degrees of it); ``swell``: RMS of
     the metre-scale undulation under both; ``track``: the ski track's polyline (x, y);
-    ``posts``: fence post (x, y) positions; ``post_height`` and ``post_radius``."""
+    ``posts``: fence post (x, y) positions; ``post_height`` and ``post_radius``; ``camera``:
+    the photographer's eye (location, target; 1.55 m up, the horizon on the upper third) and
+    ``lens`` (mm)."""
 
     size: float = 16.0
     resolution: int = 320
