@@ -3,9 +3,13 @@
 Each mutant is one small plausible bug, applied alone to a copy of the tree: an arithmetic
 operator swapped (+ -, * /, ** -> *), a sign dropped (unary minus), a comparison moved by its
 boundary (< <=, > >=, == !=, is / is not, in / not in), a number changed (int n -> n + 1, float
-0 -> 1 and c -> 2 c), min/max, floor/ceil, any/all and and/or swapped. The tests of every
-bpy-free test module that imports the mutated module (directly or through other modules) run
-against it, first failure stops them (pytest -x); a mutant that no test fails *survives*.
+0 -> 1, c -> 2 c, c -> 1.1 c and 0.9 c), min/max, floor/ceil, any/all and and/or swapped, a
+normalisation dropped (``a / b -> a``, ``x /= b`` -> ``x /= 1``, ``float(x) -> x``), and in a
+table (a literal list or tuple of TABLE_MIN or more numbers) one entry's last written digit
+changed by one; neighbours of a list of at most SWAP_MAX numbers swapped (weights). The tests of
+every bpy-free test module that imports the mutated module (directly or through other modules)
+run against it, tests marked ``slow`` left out, first failure stops them (pytest -x); a mutant
+that no test fails *survives*.
 
 A commit's tree (``--rev``, default HEAD; ``worktree``: the files as they are now; with
 ``--overlay REV:PATH`` files from another commit, e.g. new tests over old code) is copied once
@@ -17,7 +21,7 @@ Mutant ids are ``module.function:operator#n`` (the n-th site of that operator in
 function), stable while the function is unchanged. A site is selected when the SHA-1 of its id
 falls in the sample (``--stride``: one site in N; model.py is always taken whole). Mutants listed
 as equivalent in docs/mutation.md (a table row starting with the id in backticks) are counted
-apart. Output: one line per survivor and a JSON summary (``--json``).
+apart. Output: one line per survivor, the score of each module and a JSON summary (``--json``).
 
     python scripts/mutate.py                      # the default sample, 1 worker
     python scripts/mutate.py --module model --stride 1 --jobs 2
@@ -45,6 +49,8 @@ CORE = Path("snow_addon/core")
 DOC = ROOT / "docs" / "mutation.md"
 SKIP_MODULES = {"__init__", "names"}  # no code: the package docstring, contract strings
 WHOLE = {"model"}  # modules mutated at every site, whatever the stride
+TABLE_MIN = 3  # a literal list or tuple of this many numbers or more is a table: typos
+SWAP_MAX = 8  # ... of at most this many: neighbours swapped (weights, coefficients)
 DEFAULT_STRIDE = 20
 
 BINOPS = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult}
@@ -94,46 +100,117 @@ NAMES = {
 
 @dataclass(frozen=True)
 class Site:
-    """One mutation: ``index`` is the node's position in ast.walk order of its module."""
+    """One mutation: ``index`` is the node's position in ast.walk order of its module, ``kind``
+    its operator (the id's part before '#'), ``arg`` the entry of a table it changes."""
 
     module: str
     index: int
     ident: str
     line: int
     change: str
+    kind: str = ""
+    arg: int = 0
 
 
-def _called_name(node: ast.Call) -> str | None:
+def _called_name(node: ast.AST) -> str | None:
+    if not isinstance(node, ast.Call):
+        return None
     f = node.func
     return f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else None
 
 
-def _change(node: ast.AST) -> tuple[str, str] | None:
-    """(operator kind, human description) of the one mutation of ``node``, if any."""
+def _is_number(node: ast.AST) -> bool:
+    return isinstance(node, ast.Constant) and type(node.value) in (int, float)
+
+
+def _doubled(v):
+    return v + 1 if isinstance(v, int) else (1.0 if v == 0.0 else 2.0 * v)
+
+
+def _entries(node: ast.AST) -> list[ast.AST] | None:
+    """The numbers of a literal list or tuple of at least two (a minus sign allowed), else None."""
+    if not isinstance(node, (ast.List, ast.Tuple)) or len(node.elts) < 2:
+        return None
+    bare = [e.operand if isinstance(e, ast.UnaryOp) else e for e in node.elts]
+    return bare if all(_is_number(e) for e in bare) else None
+
+
+def typo(text: str) -> str:
+    """A one-digit typo of a written number: its last mantissa digit plus 1 (a 9 becomes 8)."""
+    mantissa, e, exponent = text.lower().partition("e")
+    k = max(i for i, ch in enumerate(mantissa) if ch.isdigit())
+    digit = "8" if mantissa[k] == "9" else str(int(mantissa[k]) + 1)
+    return mantissa[:k] + digit + mantissa[k + 1 :] + e + exponent
+
+
+def _changes(node: ast.AST, entry: bool, source: str) -> list[tuple[str, str, int]]:
+    """(kind, human description, argument) of every mutation of ``node``; ``entry``: the node
+    is a number of a table (a literal list or tuple of numbers)."""
+    out = []
     if isinstance(node, (ast.BinOp, ast.AugAssign)) and type(node.op) in BINOPS:
         a, b = SYMBOL[type(node.op)], SYMBOL[BINOPS[type(node.op)]]
-        return f"op{a}", f"{a} -> {b}"
-    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
-        return "neg", "drop unary -"
-    if isinstance(node, ast.Compare) and len(node.ops) == 1 and type(node.ops[0]) in CMPOPS:
+        out.append((f"op{a}", f"{a} -> {b}", 0))
+        if isinstance(node.op, ast.Div):
+            right = node.right if isinstance(node, ast.BinOp) else node.value
+            out.append(("drop/", f"drop the divisor {ast.unparse(right)}", 0))
+    elif isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        out.append(("neg", "drop unary -", 0))
+    elif isinstance(node, ast.Compare) and len(node.ops) == 1 and type(node.ops[0]) in CMPOPS:
         a, b = SYMBOL[type(node.ops[0])], SYMBOL[CMPOPS[type(node.ops[0])]]
-        return f"cmp{a}", f"{a} -> {b}"
-    if isinstance(node, ast.BoolOp):
+        out.append((f"cmp{a}", f"{a} -> {b}", 0))
+    elif isinstance(node, ast.BoolOp):
         a = SYMBOL[type(node.op)]
-        return f"bool{a}", f"{a} -> {'or' if a == 'and' else 'and'}"
-    if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        out.append((f"bool{a}", f"{a} -> {'or' if a == 'and' else 'and'}", 0))
+    elif _is_number(node):
         v = node.value
-        new = v + 1 if isinstance(v, int) else (1.0 if v == 0.0 else 2.0 * v)
-        return "num", f"{v!r} -> {new!r}"
-    if isinstance(node, ast.Call) and _called_name(node) in NAMES:
+        out.append(("num", f"{v!r} -> {_doubled(v)!r}", 0))
+        if isinstance(v, float) and v != 0.0 and not entry:
+            out += [(f"num{p}10%", f"{v!r} -> {v * f:.6g}", 0) for p, f in (("+", 1.1), ("-", 0.9))]
+    elif _called_name(node) in NAMES:
         a = _called_name(node)
-        return f"call.{a}", f"{a} -> {NAMES[a]}"
-    return None
+        out.append((f"call.{a}", f"{a} -> {NAMES[a]}", 0))
+    elif _called_name(node) == "float" and len(node.args) == 1 and not node.keywords:
+        out.append(("drop.float", "float(x) -> x", 0))
+    elts = _entries(node)
+    if elts is not None:
+        if len(elts) >= TABLE_MIN:
+            texts = [_written(source, e) for e in node.elts]
+            out += [("table", f"entry {k}: {t} -> {typo(t)}", k) for k, t in enumerate(texts)]
+        if len(elts) <= SWAP_MAX:
+            values = [ast.unparse(e) for e in node.elts]
+            out += [
+                ("swap", f"swap entries {k} and {k + 1}", k)
+                for k in range(len(elts) - 1)
+                if values[k] != values[k + 1]
+            ]
+    return out
 
 
-def _apply(node: ast.AST) -> None:
-    """Mutate ``node`` in place (the change _change describes)."""
-    if isinstance(node, (ast.BinOp, ast.AugAssign)):
+def _written(source: str, node: ast.AST) -> str:
+    """How ``node`` is written in ``source``."""
+    return ast.get_source_segment(source, node) or ast.unparse(node)
+
+
+def _mutant(node: ast.AST, kind: str, arg: int, source: str) -> ast.AST:
+    """The node that replaces ``node`` in mutant ``kind`` (``node`` itself, changed in place,
+    for most kinds)."""
+    if kind == "drop/":
+        if isinstance(node, ast.AugAssign):
+            node.value = ast.Constant(1)
+            return node
+        return node.left
+    if kind == "drop.float":
+        return node.args[0]
+    if kind in ("table", "swap"):
+        elts = node.elts
+        if kind == "swap":
+            elts[arg], elts[arg + 1] = elts[arg + 1], elts[arg]
+        else:
+            elts[arg] = ast.parse(typo(_written(source, elts[arg])), mode="eval").body
+        return node
+    if kind.startswith("num") and kind != "num":
+        node.value = node.value * (1.1 if kind == "num+10%" else 0.9)
+    elif isinstance(node, (ast.BinOp, ast.AugAssign)):
         node.op = BINOPS[type(node.op)]()
     elif isinstance(node, ast.UnaryOp):
         node.op = ast.UAdd()  # +x: the value without its minus
@@ -142,14 +219,12 @@ def _apply(node: ast.AST) -> None:
     elif isinstance(node, ast.BoolOp):
         node.op = ast.Or() if isinstance(node.op, ast.And) else ast.And()
     elif isinstance(node, ast.Constant):
-        v = node.value
-        node.value = v + 1 if isinstance(v, int) else (1.0 if v == 0.0 else 2.0 * v)
-    elif isinstance(node, ast.Call):
-        f = node.func
-        if isinstance(f, ast.Attribute):
-            f.attr = NAMES[f.attr]
-        else:
-            f.id = NAMES[f.id]
+        node.value = _doubled(node.value)
+    elif isinstance(node.func, ast.Attribute):
+        node.func.attr = NAMES[node.func.attr]
+    else:
+        node.func.id = NAMES[node.func.id]
+    return node
 
 
 def _skipped(tree: ast.Module) -> set[int]:
@@ -194,28 +269,46 @@ def sites(module: str, source: str) -> list[Site]:
     """Every mutation site of one core module, in ast.walk order."""
     tree = ast.parse(source)
     skip, qual = _skipped(tree), _qualnames(tree)
+    tables = [t for t in map(_entries, ast.walk(tree)) if t and len(t) >= TABLE_MIN]
+    entries = {id(e) for t in tables for e in t}
     counts: dict[str, int] = {}
     out = []
     for index, node in enumerate(ast.walk(tree)):
-        found = None if id(node) in skip else _change(node)
-        if found is None:
+        if id(node) in skip:
             continue
-        kind, change = found
-        base = f"{module}.{qual.get(id(node), '') or '<module>'}:{kind}"
-        counts[base] = counts.get(base, 0) + 1
-        out.append(Site(module, index, f"{base}#{counts[base]}", node.lineno, change))
+        for kind, change, arg in _changes(node, id(node) in entries, source):
+            base = f"{module}.{qual.get(id(node), '') or '<module>'}:{kind}"
+            counts[base] = counts.get(base, 0) + 1
+            ident = f"{base}#{counts[base]}"
+            out.append(Site(module, index, ident, node.lineno, change, kind, arg))
     return out
 
 
-def mutated_source(source: str, index: int) -> str:
-    """The module's source with the site at ``index`` mutated (unparsed from the AST)."""
+def mutated_source(source: str, site: Site) -> str:
+    """The module's source with ``site`` mutated (unparsed from the AST)."""
     tree = ast.parse(source)
-    node = next(n for i, n in enumerate(ast.walk(tree)) if i == index)
-    before = ast.dump(node)
-    _apply(node)
-    if ast.dump(node) == before:
-        raise AssertionError(f"site {index} did not change")
+    before = ast.dump(tree)
+    nodes = list(ast.walk(tree))
+    node = nodes[site.index]
+    new = _mutant(node, site.kind, site.arg, source)
+    if new is not node:
+        _replace(nodes, node, new)
+    if ast.dump(tree) == before:
+        raise AssertionError(f"{site.ident} did not change")
     return ast.unparse(ast.fix_missing_locations(tree))
+
+
+def _replace(nodes: list[ast.AST], old: ast.AST, new: ast.AST) -> None:
+    """Put ``new`` where ``old`` is in its parent (one of ``nodes``)."""
+    for parent in nodes:
+        for name, value in ast.iter_fields(parent):
+            if value is old:
+                setattr(parent, name, new)
+                return
+            if isinstance(value, list) and any(v is old for v in value):
+                value[[v is old for v in value].index(True)] = new
+                return
+    raise AssertionError("no parent")
 
 
 def selected(site: Site, stride: int) -> bool:
@@ -326,8 +419,9 @@ def _child(tree: Path, tests: list[str]) -> None:
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
     os.dup2(devnull, 2)
-    args = ["-x", "-q", "-p", "no:cacheprovider", "-W", "ignore", *tests]
-    os._exit(int(pytest.main(args)))
+    args = ["-x", "-q", "-p", "no:cacheprovider", "-W", "ignore", "-m", "not slow", *tests]
+    status = int(pytest.main(args))
+    os._exit(0 if status == pytest.ExitCode.NO_TESTS_COLLECTED else status)
 
 
 def run_tests(tree: Path, tests: list[str], timeout: float) -> str:
@@ -361,7 +455,7 @@ def _worker(tree: Path, jobs: list[tuple[Site, list[str], float]]) -> list[dict]
     for done, (site, tests, timeout) in enumerate(jobs, 1):
         path = tree / CORE / f"{site.module}.py"
         original = path.read_text()
-        path.write_text(mutated_source(original, site.index))
+        path.write_text(mutated_source(original, site))
         try:
             outcome = run_tests(tree, tests, timeout)
         finally:
@@ -464,30 +558,45 @@ def _run_parallel(trees: list[Path], jobs: list) -> list[dict]:
     return sorted(results, key=lambda x: (x["module"], x["index"]))
 
 
+def _score(results: list[dict], known: dict) -> dict:
+    """Mutants, killed, equivalent survivors and the score (the share of the non-equivalent
+    mutants killed) of ``results``."""
+    survived = [r["ident"] for r in results if r["outcome"] == "survived"]
+    equivalent = sum(i in known for i in survived)
+    counted = len(results) - equivalent
+    return {
+        "mutants": len(results),
+        "killed": len(results) - len(survived),
+        "equivalent": equivalent,
+        "score": round(1.0 - (len(survived) - equivalent) / max(counted, 1), 4),
+    }
+
+
 def _report(results: list[dict], base: dict, seconds: float, json_path: Path | None) -> int:
     """Print the survivors and the score; 0 when every survivor is a documented equivalent."""
     known = equivalents()
     survivors = [r for r in results if r["outcome"] == "survived"]
-    unexplained = [r for r in survivors if r["ident"] not in known]
-    counted = len(results) - (len(survivors) - len(unexplained))
     for r in survivors:
         tag = "equivalent" if r["ident"] in known else "SURVIVED"
         print(f"{tag:10s} {r['ident']}  core/{r['module']}.py:{r['line']}: {r['change']}")
         print(f"           {r['source']}")
+    modules = sorted({r["module"] for r in results})
     summary = {
-        "mutants": len(results),
-        "killed": sum(r["outcome"] == "killed" for r in results),
+        **_score(results, known),
         "timeouts": sum(r["outcome"] == "timeout" for r in results),
-        "survived": len(survivors),
-        "equivalent": len(survivors) - len(unexplained),
-        "score_non_equivalent": round(1.0 - len(unexplained) / max(counted, 1), 4),
         "seconds": round(seconds, 1),
         "baseline_seconds": {m: round(t, 2) for m, t in base.items()},
+        "modules": {m: _score([r for r in results if r["module"] == m], known) for m in modules},
     }
+    for module, row in summary["modules"].items():
+        print(
+            f"{module:12s} {row['killed']:4d} killed of {row['mutants']:4d}, "
+            f"{row['equivalent']:3d} equivalent, score {100 * row['score']:.1f} %"
+        )
     print(json.dumps(summary, indent=1))
     if json_path:
         json_path.write_text(json.dumps({"summary": summary, "mutants": results}, indent=1))
-    return 1 if unexplained else 0
+    return 1 if summary["score"] < 1.0 else 0
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import curvature_before as before  # noqa: E402
 
 RTOL = 1e-9
+pytestmark = pytest.mark.slow  # a 1M-vertex mesh
 
 
 @pytest.fixture(scope="module")

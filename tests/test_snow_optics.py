@@ -85,6 +85,7 @@ def _chandrasekhar_h(mu, omega, nodes=100, iterations=3000):
     return 1.0 / (1.0 - 0.5 * omega * mu * (w * h / (mu[..., None] + x)).sum(axis=-1))
 
 
+@pytest.mark.slow
 def test_the_monte_carlo_reproduces_chandrasekhar_for_isotropic_scattering():
     mu0, beta = 0.5, 0.003
     views = [_view(0, 0), _view(60, 0)]
@@ -108,6 +109,7 @@ def snow_mc():
     return geometries, betas, brf, albedo, mean_cos
 
 
+@pytest.mark.slow
 def test_art_plane_albedo_matches_the_monte_carlo(snow_mc):
     _, betas, _, albedo, mean_cos = snow_mc
     art = so.plane_albedo(0.5, so.art_y(np.array(betas), mean_cos))
@@ -115,6 +117,7 @@ def test_art_plane_albedo_matches_the_monte_carlo(snow_mc):
     np.testing.assert_allclose(albedo, art, rtol=0.01)
 
 
+@pytest.mark.slow
 def test_art_brf_matches_the_monte_carlo_at_nadir_and_sideways(snow_mc):
     geometries, betas, brf, _, mean_cos = snow_mc
     y = so.art_y(np.array(betas), mean_cos)[:, None]
