@@ -1,0 +1,110 @@
+"""Validation and normalisation of the settings tables (issue 34): core.params for every kind
+of value a preset or the CLI can give (float, int, bool, colour), and core.fields' rows against
+the settings they fill (float, int, bool rows) and the checks those settings pass."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from snow_addon.core import bloom, cover, fields, params
+
+FLOATS = [p for p in params.PARAMS if p.kind == "float"]
+COLOURS = [p for p in params.PARAMS if p.kind == "color"]
+
+
+@pytest.mark.parametrize("p", FLOATS, ids=lambda p: p.key)
+def test_a_number_comes_out_a_float_within_its_range(p):
+    """A float, an int and a numpy float64 inside [min, max] come back as Python floats of the
+    same value; the ends are inside; a bool, a string, NaN, infinities and values past either
+    end are refused."""
+    inside = [p.default, p.min, p.max, np.float64(p.default)]
+    inside += [n for n in range(math.ceil(p.min), math.floor(p.max) + 1)][:2]
+    for value in inside:
+        out = params.validate({p.key: value})[p.key]
+        assert type(out) is float and out == float(value), (p.key, value)
+    step = max(abs(p.min), abs(p.max), 1.0) * 1e-9
+    for bad in (True, False, "1", None, math.nan, math.inf, -math.inf, p.min - step, p.max + step):
+        with pytest.raises(ValueError, match=f"'{p.key}'"):
+            params.validate({p.key: bad})
+
+
+@pytest.mark.parametrize("p", COLOURS, ids=lambda p: p.key)
+def test_a_colour_comes_out_a_tuple_of_three_floats(p):
+    """A list or tuple of three ints or floats in [0, 10] gives a tuple of three Python floats;
+    a bool component, a fourth component or a component past the range is refused."""
+    for value in ([0, 1, 10], (0.25, 0.5, 0.75), list(p.default)):
+        out = params.validate({p.key: value})[p.key]
+        assert type(out) is tuple and len(out) == 3 and all(type(c) is float for c in out)
+        assert out == tuple(float(c) for c in value)
+    for bad in ([True, 0.5, 0.5], [0.5, 0.5, 0.5, 1.0], (0.5, 0.5, 10.5), (0.5, -0.1, 0.5)):
+        with pytest.raises(ValueError, match=f"'{p.key}'"):
+            params.validate({p.key: bad})
+
+
+def test_the_defaults_round_trip_and_unknown_keys_are_named():
+    d = params.defaults()
+    assert params.validate(d) == d and set(d) == {p.key for p in params.PARAMS}
+    with pytest.raises(ValueError, match="unknown parameter 'glitter'"):
+        params.validate({"glitter": 1.0})
+
+
+def test_every_range_holds_its_default_and_its_soft_range():
+    for p in FLOATS:
+        assert p.min <= p.soft_min <= p.soft_max <= p.max and p.min <= p.default <= p.max, p.key
+    for p in COLOURS:
+        assert all(p.min <= c <= p.max for c in p.default), p.key
+
+
+# -- core.fields ---------------------------------------------------------------------------------
+
+
+def _cover_rows():
+    return [(f, getattr(cover.CoverSettings(), f.attr)) for f in fields.COVER_FIELDS if f.attr]
+
+
+def test_cover_rows_are_typed_like_the_settings_they_fill():
+    """bool rows have no limits; int rows integer limits; float rows hold their default inside
+    their hard and soft limits."""
+    kinds = set()
+    for row, default in _cover_rows():
+        kinds.add(type(default))
+        limits = [x for x in (row.min, row.max, row.soft_min, row.soft_max) if x is not None]
+        if isinstance(default, bool):
+            assert not limits and not row.items, row.key
+        elif isinstance(default, int):
+            assert all(float(x).is_integer() for x in limits), row.key
+        if isinstance(default, (int, float)) and not isinstance(default, bool):
+            lo = -math.inf if row.min is None else row.min
+            hi = math.inf if row.max is None else row.max
+            assert lo <= default <= hi, row.key
+            assert lo <= (row.soft_min if row.soft_min is not None else lo), row.key
+            assert (row.soft_max if row.soft_max is not None else hi) <= hi, row.key
+    assert {bool, int, float, str} <= kinds
+
+
+def test_the_ends_of_every_cover_row_are_valid_cover_settings():
+    """Whatever a slider allows, cover.validate accepts: each row's min and max (the angle's
+    89 degrees below the 90 that validate refuses; the depth's 1e-4 above 0)."""
+    for row, default in _cover_rows():
+        for end in (row.min, row.max):
+            if end is not None and not isinstance(default, bool):
+                value = type(default)(end)
+                cover.validate(dataclasses.replace(cover.CoverSettings(), **{row.attr: value}))
+
+
+def test_bloom_rows_fill_the_bloom_defaults_and_validate():
+    """Each bloom row's default is core.bloom.DEFAULT_BLOOM's and its ends pass
+    bloom.validate_params (floats out; the weights a tuple of four)."""
+    rows = {f.attr: f for f in fields.BLOOM_FIELDS if f.attr}
+    assert set(rows) == set(bloom.DEFAULT_BLOOM)
+    for attr, row in rows.items():
+        default = bloom.DEFAULT_BLOOM[attr]
+        for end in (row.min, row.max):
+            value = (end,) * 4 if attr == "weights" else end
+            out = bloom.validate_params({attr: value})[attr]
+            assert out == value and type(out) is type(value if attr == "weights" else 1.0)
+        assert all(row.min <= d <= row.max for d in np.atleast_1d(default)), attr
