@@ -456,12 +456,14 @@ def _worker(tree: Path, jobs: list[tuple[Site, list[str], float]]) -> list[dict]
         path = tree / CORE / f"{site.module}.py"
         original = path.read_text()
         path.write_text(mutated_source(original, site))
+        start = time.monotonic()
         try:
             outcome = run_tests(tree, tests, timeout)
         finally:
             path.write_text(original)
         line = original.splitlines()[site.line - 1].strip()
-        results.append({**site.__dict__, "outcome": outcome, "source": line})
+        seconds = round(time.monotonic() - start, 2)
+        results.append({**site.__dict__, "outcome": outcome, "source": line, "seconds": seconds})
         print(f"[{done}/{len(jobs)}] {outcome:8s} {site.ident}", file=sys.stderr, flush=True)
     return results
 
@@ -566,6 +568,7 @@ def _score(results: list[dict], known: dict) -> dict:
     counted = len(results) - equivalent
     return {
         "mutants": len(results),
+        "mutant_seconds": round(sum(r.get("seconds", 0.0) for r in results), 1),
         "killed": len(results) - len(survived),
         "equivalent": equivalent,
         "score": round(1.0 - (len(survived) - equivalent) / max(counted, 1), 4),
@@ -591,7 +594,8 @@ def _report(results: list[dict], base: dict, seconds: float, json_path: Path | N
     for module, row in summary["modules"].items():
         print(
             f"{module:12s} {row['killed']:4d} killed of {row['mutants']:4d}, "
-            f"{row['equivalent']:3d} equivalent, score {100 * row['score']:.1f} %"
+            f"{row['equivalent']:3d} equivalent, score {100 * row['score']:.1f} %, "
+            f"{row['mutant_seconds']:.0f} s"
         )
     print(json.dumps(summary, indent=1))
     if json_path:

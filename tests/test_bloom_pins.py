@@ -98,3 +98,12 @@ def test_validated_bloom_values_come_out_as_floats():
             bloom.validate_params({"strength": bad})
     with pytest.raises(ValueError, match="'weights'"):
         bloom.validate_params({"weights": [1.0, 1.0, True, 1.0]})
+
+
+def test_the_default_weights_fall_off_with_the_kernel_size():
+    """DEFAULT_BLOOM's rule: the wider the blur, the smaller its weight (a haze is the widest
+    blur dominating); each about half the one before (to within 0.01)."""
+    w = bloom.DEFAULT_BLOOM["weights"]
+    pairs = list(zip(w[:-1], w[1:], strict=True))
+    assert len(w) == len(THESIS_WIDTHS) and all(a > b > 0 for a, b in pairs)
+    assert all(abs(b - a / 2) <= 0.01 for a, b in pairs)
