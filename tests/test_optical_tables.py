@@ -122,3 +122,9 @@ def test_chi_between_rows_is_within_the_measurements_uncertainty():
 def test_the_index_table_ends_at_the_visible(lam):
     with pytest.raises(ValueError, match="390-780"):
         physical.ice_index(lam)
+
+
+def test_the_d65_white_point_is_the_cies():
+    """D65's chromaticity x = 0.31272, y = 0.32903 (CIE 15:2004, table T.3, 2-degree
+    observer), to the four decimals of IEC 61966-2-1: (0.3127, 0.3290)."""
+    assert snow_optics.D65_XY == (round(0.31272, 4), round(0.32903, 4))
