@@ -66,3 +66,10 @@ def test_the_footprint_stretch_stops_at_root_ten():
     for cos_view in (0.1, 0.05, 0.0, -0.02):
         assert lod.footprint(5.0, cos_view, 1e-3) == pytest.approx(math.sqrt(10.0) * nadir)
     assert lod.footprint(5.0, 0.2, 1e-3) == pytest.approx(math.sqrt(5.0) * nadir)
+
+
+def test_the_top_level_is_empirical_unless_told():
+    """physical_mode defaults to 0: the cone's bound (2 deg: 2^3 * 2 <= 30), not the lobe's
+    (roughness 0.9: 2^2 alpha_c0 <= 0.3 * 0.81)."""
+    assert lod.top_level(math.radians(2.0), 0.9) == 3
+    assert lod.top_level(math.radians(2.0), 0.9, 1.0) == 2

@@ -212,3 +212,17 @@ def test_the_white_is_d65s_correlated_colour_temperature():
     """D65's nominal 6500 K on the old second radiation constant (1.4380e-2 m K), restated on
     the 1968 value 1.4388e-2: 6500 * 1.4388 / 1.4380 = 6503.6 K, 6504 K (CIE 15:2004, 3.1)."""
     assert physical.WHITE_TEMPERATURE == round(6500.0 * 1.4388 / 1.4380)
+
+
+def test_the_default_sun_is_one_watt_per_square_metre():
+    """Without ``irradiance`` the lobe is that of a sun of 1 W/m^2: N = V = L gives
+    F0 / (4 pi alpha^2) (D = 1 / (pi alpha^2), G2 = 1, cos_v = 1)."""
+    f0 = (0.31 / 2.31) ** 2
+    want = f0 / (4.0 * math.pi * 0.25**2)
+    assert physical.specular_radiance(Z, Z, Z, 0.5) == pytest.approx(want, rel=1e-12)
+
+
+def test_one_wavelength_outside_the_table_is_refused():
+    """The table covers 390-780 nm: an array with a single value beyond it raises."""
+    with pytest.raises(ValueError, match="390-780"):
+        physical.ice_index(np.array([500.0, 600.0, 781.0]))
