@@ -469,23 +469,21 @@ def _worker(tree: Path, jobs: list[tuple[Site, list[str], float]]) -> list[dict]
 
 
 def _baseline(tree: Path, tests_by_module: dict[str, list[str]], modules: list[str]):
-    """Seconds each module's tests take unmutated. A test file that already fails unmutated
-    is dropped from the run (it could kill nothing), with a warning naming it."""
-    times, broken = {}, {}
-    for module in modules:
-        tests = tests_by_module[module]
+    """Seconds each module's tests take unmutated: each test file is run once, alone, and a
+    module's time is the sum of its files'; a module's files are put in order of their time.
+    A test file that already fails unmutated is dropped from the run (it could kill nothing),
+    with a warning naming it."""
+    seconds, broken = {}, set()
+    for test in sorted({t for m in modules for t in tests_by_module[m]}):
         start = time.monotonic()
-        if tests and run_tests(tree, tests, 900.0) != "survived":
-            for test in tests:
-                if test not in broken:
-                    broken[test] = run_tests(tree, [test], 900.0) != "survived"
-            tests_by_module[module] = [t for t in tests if not broken[t]]
-            start = time.monotonic()
-            run_tests(tree, tests_by_module[module], 900.0)
-        times[module] = time.monotonic() - start
-    for test in sorted(t for t, bad in broken.items() if bad):
-        print(f"warning: {test} fails without any mutant: left out", file=sys.stderr)
-    return times
+        if run_tests(tree, [test], 900.0) != "survived":
+            broken.add(test)
+            print(f"warning: {test} fails without any mutant: left out", file=sys.stderr)
+        seconds[test] = time.monotonic() - start
+    for module in modules:  # the quickest first: a mutant stops at its first failing file
+        kept = [t for t in tests_by_module[module] if t not in broken]
+        tests_by_module[module] = sorted(kept, key=seconds.__getitem__)
+    return {m: sum(seconds[t] for t in tests_by_module[m]) for m in modules}
 
 
 def main(argv=None) -> int:
