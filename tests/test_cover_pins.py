@@ -108,3 +108,21 @@ def test_the_cell_is_split_along_the_diagonal_that_keeps_more_triangles(mask):
     for a, b, c in got:
         (ux, uy), (vx, vy) = xy[b] - xy[a], xy[c] - xy[a]
         assert ux * vy - uy * vx > 0
+
+
+@pytest.mark.parametrize("hi", [(0.01, 1000.0), (0.5, 0.5), (300.0, 200.0)])
+def test_the_automatic_resolution_is_the_finest_within_both_budgets(hi):
+    """Auto resolution: the finest spacing whose cover of the projected area stays within
+    AUTO_VERTICES and whose grid over the box within MAX_GRID_NODES (here neither the depth nor
+    the falloff bounds it): within both at the chosen spacing, beyond one of them at 0.9 of it.
+    A strip 1 cm x 1 km, a 0.5 m square, a 300 x 200 m lot (boxes narrower and wider than 1)."""
+    lo, hi = np.zeros(2), np.array(hi)
+    area = 0.9 * float(np.prod(hi))
+    settings = cover.CoverSettings(depth=1e-6, falloff=1e-6)
+    s = cover.auto_resolution(area, lo, hi, settings)
+
+    def within(spacing):
+        grid = cover.fit_grid(lo, hi, spacing)
+        return area / spacing**2 <= cover.AUTO_VERTICES and grid.size <= cover.MAX_GRID_NODES
+
+    assert within(s) and not within(0.9 * s)
