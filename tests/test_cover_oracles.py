@@ -225,11 +225,12 @@ def full_links(valid):
     )
 
 
-@pytest.mark.parametrize("h", [1e-4, 0.05, 300.0])
+@pytest.mark.parametrize("h", [1e-4, 0.05, 300.0, 1e4])
 def test_the_slope_of_a_plane_does_not_depend_on_the_units(h):
     """z = 0.5 x - 0.25 y on a 5 x 4 grid of cell h: the least-squares slope is exactly
     (0.5, -0.25) at every node, whatever the scene's unit (the determinant test must scale
-    as h^4: at h = 1e-4 an interior determinant is 36 h^4 = 3.6e-15)."""
+    as h^4: at h = 1e-4 an interior determinant is 36 h^4 = 3.6e-15; at h = 1e4 it is 3.6e17,
+    under a threshold that grew as h^6, 1e18)."""
     grid = cover.Grid(x0=-2 * h, y0=h, hx=h, hy=h, nx=5, ny=4)
     x, y = grid.xy()
     g = cover._gradient(0.5 * x - 0.25 * y, full_links(np.ones((4, 5), bool)), grid)
