@@ -15,7 +15,7 @@ A commit's tree (``--rev``, default HEAD; ``worktree``: the files as they are no
 ``--overlay REV:PATH`` files from another commit, e.g. new tests over old code) is copied once
 into a temporary folder; the working tree is never written. Tests run in forked children of one
 process that has imported numpy, scipy and pytest once, with a timeout per mutant (a hang
-counts as killed).
+counts as killed). A mutant runs its test files quickest first (their unmutated times).
 
 Mutant ids are ``module.function:operator#n`` (the n-th site of that operator in that
 function), stable while the function is unchanged. A site is selected when the SHA-1 of its id
