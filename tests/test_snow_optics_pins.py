@@ -104,3 +104,10 @@ def test_the_slab_by_hand():
     assert tau == pytest.approx(300.0 * 3.0 / (917.0 * 1e-4) * 0.01 / 2.0, rel=1e-12)
     r, t = so.slab_diffuse(np.array([4.0]), 1e-14)
     assert t[0] == pytest.approx(1.0 / (1.0 + 0.75 * 0.155 * 4.0), rel=1e-5)
+
+
+def test_snow_is_clean_unless_told():
+    """Without soot or dust given, the albedo is that of clean snow (both 0 ppm)."""
+    clean = so.albedo_rgb(0.2e-3, soot_ppm=0.0, dust_ppm=0.0)
+    np.testing.assert_array_equal(so.albedo_rgb(0.2e-3), clean)
+    assert so.visible_albedo(0.2e-3) == so.visible_albedo(0.2e-3, 0.0, 0.0)
