@@ -693,7 +693,7 @@ class SNOW_OT_setup_bloom(bpy.types.Operator):
 
 class SNOW_OT_meter_exposure(bpy.types.Operator):
     """Set the scene's exposure as a photographer meters snow: a small test render, the
-    median of the snow pixels placed +1.7 EV over mid-grey (sparkles may clip, as real ones do)"""
+    median of the snow pixels placed +1.7 EV over mid-gray (sparkles may clip, as real ones do)"""
 
     bl_idname = "snow.meter_exposure"
     bl_label = "Meter Exposure on Snow"
@@ -707,7 +707,7 @@ class SNOW_OT_meter_exposure(bpy.types.Operator):
             self.report({"ERROR"}, f"Exposure not metered: {exc}")
             return {"CANCELLED"}
         scene.view_settings.exposure = ev
-        self.report({"INFO"}, f"Exposure {ev:+.2f} EV: the snow sits 1.7 stops over mid-grey")
+        self.report({"INFO"}, f"Exposure {ev:+.2f} EV: the snow sits 1.7 stops over mid-gray")
         return {"FINISHED"}
 
 
@@ -948,7 +948,8 @@ class SNOW_OT_make_it_snow(bpy.types.Operator):
             return {"CANCELLED"}
         done.append(self._bind_sun(scene))
         if snow_scene.world_is_plain(scene.world):
-            done.append(f"sky '{snow_scene.ensure_sky(scene).name}' added")
+            sky = snow_scene.ensure_sky(scene, scene.snow_illumination.sun)  # the bound sun's
+            done.append(f"sky '{sky.name}' added")
         done += snow_scene.render_hints(scene)
         self.report({"INFO"}, "Make It Snow: " + "; ".join(done))
         return {"FINISHED"}

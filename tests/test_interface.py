@@ -411,6 +411,7 @@ def test_make_it_snow_from_factory_settings(factory, capfd):
     assert {o.type for o in scene.objects} == {"MESH", "LIGHT", "CAMERA"}
     assert not snow_addon.operators.scene_suns(scene)
     bpy.ops.ed.undo_push(message="before")
+    view = scene.view_settings.view_transform
     for obj in scene.objects:
         obj.select_set(False)  # none selected: the scene's meshes
     assert bpy.ops.snow.make_it_snow("EXEC_DEFAULT", True) == {"FINISHED"}  # an undo step
@@ -421,7 +422,7 @@ def test_make_it_snow_from_factory_settings(factory, capfd):
     material = bpy.data.materials["Snow"]
     assert drivers.bound_sun(material) == sun
     assert not snow_scene.world_is_plain(scene.world)  # the gray world got a sky
-    assert scene.view_settings.view_transform == "Standard"
+    assert scene.view_settings.view_transform == view  # the file's own view (AgX when new)
     out = capfd.readouterr().out
     assert "Make It Snow: snow on 'Cube'; sun 'Snow Sun' added; sky 'Snow Sky' added" in out
     bpy.ops.ed.undo()  # one step

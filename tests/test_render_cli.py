@@ -408,14 +408,14 @@ def test_exr_holds_the_passes_the_glint_aov_and_the_bloom(tmp_path, blank):
     from snow_addon.blender import compositor, shader
 
     out = tmp_path / "snow.exr"
-    # many bright sparkles at 64x36 (lit glints: gain 4 on the ice's Fresnel reflection)
-    dense = "--set crystal_density=1000000 --set glint_angle=10 --set glint_intensity=4"
+    # bright sparkles at 64x36, above the bloom's threshold: 5 mm grains' facets flat to 1 deg
+    dense = "--set grain_radius=0.005 --set glint_angle=1 --set glint_intensity=4"
     argv = f"render.py --output {out} --resolution 64x36 --samples 2 --surface-resolution 32 "
     assert cli.main((argv + f"{dense} --sun-elevation 25 --bloom gaussian").split()) == 0
     assert compositor.bloom_mode(bpy.context.scene) == "gaussian"
     got = shader.get_params(bpy.data.materials[shader.MATERIAL_NAME])
     for key, value in presets.load_preset("default")["shading"].items():  # the product look
-        if key not in ("crystal_density", "glint_angle", "glint_intensity"):
+        if key not in ("grain_radius", "glint_angle", "glint_intensity"):
             assert np.allclose(got[key], value, rtol=1e-6), key
     planes = read_exr(out)
     for name in ("Combined", "Normal", "snow_glint"):

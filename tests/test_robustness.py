@@ -773,12 +773,15 @@ def test_every_parameter_at_its_limits_renders_finite(addon, tmp_path):
 
 
 def test_crystal_density_zero_renders_no_sparkles(addon, tmp_path):
+    """Stylized Sparkles (the Thesis glints), whose crystals Crystal Density counts."""
     scene = bpy.context.scene
     obj = snow_scene.default_scene(scene, snow_scene.SurfaceSettings(resolution=12))
     snow_scene.configure_render(scene, "cycles", 1, (48, 32))
     scene.render.film_transparent = True  # the sky renders black: only the snow's emission
     material = obj.active_material
-    shader.set_params(material, {"glint_angle": params.BY_KEY["glint_angle"].max})
+    shader.set_params(
+        material, {"glint_angle": params.BY_KEY["glint_angle"].max, "thesis_glints": 1.0}
+    )
     shader.set_debug(material, "glint")
     glint = {}
     for density in (params.BY_KEY["crystal_density"].default, 0.0):

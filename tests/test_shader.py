@@ -124,7 +124,7 @@ FINGERPRINTS = {
     # own diffuse (no camera-branch weights on indirect hits), the gain and 1 / c folded
     13: "e7f12fff116e4b0bac5669afa0db6ea1ed400a983d18faff51d0097496e0f857",  # "Relief Strength"
     # 0 gates the relief off whole (Cycles folds it), its roughness variation in one node
-    14: "763420d673d14e6ab14b69aebb6fcfc0e83e92f08654de0f17613ce8535bf0e6",  # sparkles: counts of
+    14: "1f7c21e2d7e5c21c50db5cdf3530fc819f336a3524344633be38804b585b7bf8",  # sparkles: counts of
     # sun-mirroring ice facets per cell of about a pixel (core.sparkle), the lamps' facet
 }
 

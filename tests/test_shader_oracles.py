@@ -99,6 +99,7 @@ def test_share_of_sparkling_crystals_is_the_cones_solid_angle(blank):
             "crystal_share": 1.0,
             "relief_strength": 0.0,
             "crystal_lod": 0.0,
+            "thesis_glints": 1.0,  # the crystals and cone of Stylized Sparkles
         },
     )
     shader.set_debug(mat, "crystal")
@@ -107,21 +108,14 @@ def test_share_of_sparkling_crystals_is_the_cones_solid_angle(blank):
     assert mask.mean() == pytest.approx(want, rel=0.25)
 
 
-def test_physical_snow_is_lambertian_under_fresnel_facets_to_half_a_percent(blank):
-    """test_physical's flat-snow check with a tolerance that sees the facets: radiance =
-    (albedo - w) E cos / pi, w = F(V.H) G2 the share the facets take (the snow under them
-    returns (albedo - w) / (1 - w)). w = 0.0174 here, 1.9-5.8 % of the albedo; the tolerance is
-    0.5 % (measured 0.03-0.08 %, 16 samples: the sun is a near-delta light)."""
+def test_physical_snow_without_facets_is_lambertian_to_half_a_percent(blank):
+    """test_physical's flat-snow check to half a percent: with no facet that can sparkle
+    ("Crystal Share" 0, core.sparkle) the physical snow is Burley's, which keeps the albedo:
+    radiance = albedo E cos / pi (measured 16 samples: the sun is a near-delta light)."""
     import test_physical as tp
 
-    from snow_addon.core import physical
-
     albedo = (0.9, 0.6, 0.3)
-    flat = {"snow_albedo": albedo, "crystal_share": 0.0, "prism_share": 0.0, "crystal_lod": 0.0}
-    _, v, light = tp._scene(blank, flat)
+    flat = {"snow_albedo": albedo, "crystal_share": 0.0, "prism_share": 0.0}
+    _, _v, light = tp._scene(blank, flat)
     got = render(blank, size=(16, 16), samples=16)[..., :3].reshape(-1, 3).mean(axis=0)
-    alpha = params.BY_KEY["facet_roughness"].default ** 2
-    half = (v + light) / np.linalg.norm(v + light)
-    facets = physical.fresnel(v @ half, physical.ICE_IOR) * physical.smith_g2(v[2], light[2], alpha)
-    assert facets / max(albedo) > 3 * 5e-3  # the effect is three times the tolerance
-    assert got == pytest.approx((np.array(albedo) - facets) * light[2] / math.pi, rel=5e-3)
+    assert got == pytest.approx(np.array(albedo) * light[2] / math.pi, rel=5e-3)

@@ -181,7 +181,8 @@ def found_again(glint, other, level) -> np.ndarray:
 def stability(quick: bool) -> dict:
     """Two seeds at 8 m: each sparkle (glint above the snow, peaking at twice it) of one seed
     found at its pixels in the other (glint there above half the snow), and pixel by pixel;
-    a dolly from 2 m to 32 m: the frame's mean glint light from frame to frame."""
+    a dolly from 2 m to 32 m in 30 frames over the default look's facets alone (physical mode,
+    black snow): the frame's sparkle light from frame to frame."""
     import snowlab
 
     from snow_addon.blender import shader
@@ -197,12 +198,12 @@ def stability(quick: bool) -> dict:
     found = [found_again(glints[0], glints[1], level), found_again(glints[1], glints[0], level)]
     pixels = [g > level for g in glints]
     frames = 6 if quick else 30
-    shader.set_params(mat, {"glint_intensity": 1.0})
+    scene = snowlab.reset()
+    snowlab.photo(scene, 2.0, size, values=GLINT_ONLY)  # black snow: the sparkles' light alone
     energy = []
     for d in np.geomspace(2.0, 32.0, frames):
         snowlab.crop_view(scene, float(d), size)
-        frame = snowlab.render(scene, (size, size), 16)[..., :3].sum(-1)
-        energy.append(float(frame.mean()))
+        energy.append(float(snowlab.render(scene, (size, size), 16)[..., :3].sum(-1).mean()))
     steps = np.abs(np.diff(energy)) / np.asarray(energy[:-1])
     return {
         "seeds_sparkles": [len(f) for f in found],
@@ -213,6 +214,7 @@ def stability(quick: bool) -> dict:
         "dolly_frames": frames,
         "dolly_max_step": round(float(steps.max()), 4),
         "dolly_mean_step": round(float(steps.mean()), 4),
+        "dolly_last_over_first": round(energy[-1] / energy[0], 4),
     }
 
 

@@ -389,15 +389,12 @@ def configure_render(
 
 def render_hints(scene: bpy.types.Scene) -> list[str]:
     """Set what the snow needs of the scene's render settings, and nothing else: an engine
-    with the sparkle pass, the Standard view transform, no denoiser. Returns what changed."""
+    with the sparkle pass, no denoiser. The file keeps its own view transform (AgX in a new
+    file: it keeps the snow's highlights, and sparkles clip and bloom). Returns what changed."""
     done = []
     if scene.render.engine == "BLENDER_WORKBENCH":
         scene.render.engine = "CYCLES"
         done.append("Cycles (Workbench draws no sparkles)")
-    if scene.view_settings.view_transform != "Standard":
-        scene.view_settings.view_transform = "Standard"
-        scene.view_settings.look = "None"
-        done.append("Standard view transform (keeps the sparkle colors)")
     if scene.render.engine == "CYCLES" and scene.cycles.use_denoising:
         scene.cycles.use_denoising = False
         done.append("denoising off (it erases sparkles)")

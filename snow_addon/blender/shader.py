@@ -556,13 +556,20 @@ def _build_graph(group: bpy.types.ShaderNodeTree) -> Generator[float, None, None
     yield built()
     mask = _glint_mask(b, p, frame, crystals)
     glints = _glints(b, p, frame, crystals, mask)
-    normal = b.vmath("NORMALIZE", relief.normal)
-    sparkles = _sparkles(b, p, frame, normal)
+    # the facets tilt about the surface's own normal: the relief is a part of its own (its
+    # switch, Relief Strength 0, leaves the sparkles as they are)
+    sparkles = _sparkles(b, p, frame, frame.normal)
     facet = _sparkle_closure(b, p, sparkles, albedo.albedo)
     lit = b.shader_mix(sparkles.weight, relief.detailed, facet)
     yield built()
     phys = yield from _physical(
-        b, p, frame, normal, crystals, (mask, glints.prism_pick, sparkles, facet), built
+        b,
+        p,
+        frame,
+        b.vmath("NORMALIZE", relief.normal),
+        crystals,
+        (mask, glints.prism_pick, sparkles, facet),
+        built,
     )
     yield built()
     any_mask = b.lerp(
@@ -958,7 +965,7 @@ def _sparkles(b: NodeBuilder, p, frame: Frame, normal) -> Sparkles:
     the lamps', spots' and sky's glints, as the lit glints were: weight gain F(V.m), 0 where
     its mirror direction of V leaves below the surface or where m would mirror the bound sun,
     which the count has counted). The facet lobe is never widened: a distant sparkle is a
-    dim point, not a patch. ``normal``: the shading normal (unit).
+    dim point, not a patch. ``normal``: the surface normal (unit).
     """
     b.section()
     edge = b.math("MULTIPLY", p["Grain Radius"], math.sqrt(sparkle.FACET_AREA_PER_R2))
