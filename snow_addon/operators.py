@@ -55,6 +55,14 @@ def progress(context, total: int):
             wm.progress_end()
 
 
+def _local_scene(cls, context) -> bool:
+    """The scene can take new objects: it is not linked from a library."""
+    if context.scene.library is not None:
+        cls.poll_message_set("The scene is linked from a library")
+        return False
+    return True
+
+
 def _object_mode(cls, context) -> bool:
     if context.mode != "OBJECT":
         cls.poll_message_set("Switch to Object Mode: mesh data cannot change in Edit Mode")
@@ -264,10 +272,7 @@ class SNOW_OT_add_surface(_Stepped, bpy.types.Operator, AddObjectHelper):
 
     @classmethod
     def poll(cls, context):
-        if context.scene.library is not None:
-            cls.poll_message_set("The scene is linked from a library")
-            return False
-        return _object_mode(cls, context)
+        return _local_scene(cls, context) and _object_mode(cls, context)
 
     def draw(self, context):
         """The redo panel: the surface in nine rows, the settings its type does not read
@@ -917,10 +922,7 @@ class SNOW_OT_make_it_snow(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.scene.library is not None:
-            cls.poll_message_set("The scene is linked from a library")
-            return False
-        return _object_mode(cls, context)
+        return _local_scene(cls, context) and _object_mode(cls, context)
 
     @staticmethod
     def _targets(context) -> list[bpy.types.Object]:
@@ -1024,10 +1026,7 @@ class SNOW_OT_add_cover(_Stepped, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.scene.library is not None:
-            cls.poll_message_set("The scene is linked from a library")
-            return False
-        if not _object_or_edit_mode(cls, context):
+        if not (_local_scene(cls, context) and _object_or_edit_mode(cls, context)):
             return False
         if not cover_targets(context)[0]:
             cls.poll_message_set("Select the objects to cover with snow (meshes, curves, text)")
