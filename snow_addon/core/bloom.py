@@ -48,8 +48,9 @@ LUMINANCE = (0.2126, 0.7152, 0.0722)
 MODES = ("gaussian", "glare", "off")
 
 #: Default bloom parameters. The four weights fall off with the kernel size and the threshold
-#: keeps only the brighter half of a default sparkle (Glint Intensity 60, facet weight 0-1):
-#: a dense sparkle field then flares at its brightest crystals instead of turning into a haze
+#: keeps only the brighter half of a Stylized Sparkle (radiance 60, facet weight 0-1) and, in
+#: the other looks, the counted sparkles tens of times above sunlit snow (a facet filling much
+#: of its pixel, near): a dense sparkle field then flares at its brightest instead of a haze
 #: (see ``haze_fraction`` and tests/test_bloom_core.py).
 DEFAULT_BLOOM: dict = {
     "strength": 1.0,

@@ -15,9 +15,9 @@ screen is kept at about ``pixels`` pixels. Far enough, the sparkles become the s
   falls as it widens) and the facets' own GGX alpha_s^2 = alpha^2 + alpha_c,0^2 - alpha_c,s^2,
   so the mean over crystals (the convolution of the two, whose alpha^2 add) stays the smooth
   lobe. The widening stops at alpha_c,s <= 0.3 alpha (physical; the alpha^2 sum is exact only
-  for a narrow lobe: the mean lobe's peak is then within 1 % at alpha 0.81, 4 % at 0.49 and 6 %
-  at 0.25) and at theta_s <= 30 deg and below the horizon (empirical: a cone reaching below
-  the horizon holds fewer facing vectors; at 85 deg from the normal a 16 deg cone lost 24 % of
+  for a narrow lobe: the mean lobe's peak is then within 1 % at alpha 0.81, 4.5 % at 0.49 and
+  6.5 % at 0.25, by quadrature: tests/test_lod_pins.py) and at theta_s <= 30 deg and below
+  the horizon (empirical: a cone reaching below the horizon holds fewer facing vectors; at 85 deg from the normal a 16 deg cone lost 24 % of
   the glints).
 
 Between levels, each crystal of the coarser level is either merged or split, by its own random
