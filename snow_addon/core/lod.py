@@ -17,8 +17,8 @@ screen is kept at about ``pixels`` pixels. Far enough, the sparkles become the s
   lobe. The widening stops at alpha_c,s <= 0.3 alpha (physical; the alpha^2 sum is exact only
   for a narrow lobe: the mean lobe's peak is then within 1 % at alpha 0.81, 4.5 % at 0.49 and
   6.5 % at 0.25, by quadrature: tests/test_lod_pins.py) and at theta_s <= 30 deg and below
-  the horizon (empirical: a cone reaching below the horizon holds fewer facing vectors; at 85 deg from the normal a 16 deg cone lost 24 % of
-  the glints).
+  the horizon (empirical: a cone reaching below the horizon holds fewer facing vectors; at
+  85 deg from the normal a 16 deg cone lost 24 % of the glints).
 
 Between levels, each crystal of the coarser level is either merged or split, by its own random
 number against the fraction of the level: no blend, no flicker, and the switch moves one crystal
