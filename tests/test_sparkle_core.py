@@ -89,7 +89,7 @@ def test_mean_sparkle_light_is_the_smooth_ggx_lobe(level, view, light):
     view, light = np.array(view) / np.linalg.norm(view), np.array(light) / np.linalg.norm(light)
     half = (view + light) / np.linalg.norm(view + light)
     roughness, glint_angle, cuts = 0.9, math.radians(0.5), 1.2
-    alpha, alpha_f = roughness**2, float(sparkle.sun_sparkle_alpha(glint_angle))
+    alpha, alpha_f = roughness**2, float(physical.facet_alpha(glint_angle))
     p = sparkle.mirror_probability(half[2], view[2], light[2], alpha, alpha_f)
     mean = sparkle.facets_per_cell(level, cuts) * p
     count = sparkle.count(mean, U)
@@ -105,7 +105,7 @@ def test_a_sparkle_of_settled_snow_at_two_metres():
     alpha_f^2 = 3.45e-4 for a 0.25 degree facet (alpha_f = 0.00524), so the pixel's radiance
     is 0.1257 x 0.0219 / (3.45e-4 x 0.766) = 10.4 E, against snow of albedo 0.94 lit at 60
     degrees from its normal: 0.94 x 0.5 / pi = 0.150 E: 69 x the snow."""
-    alpha_f = float(sparkle.sun_sparkle_alpha(math.radians(0.25)))
+    alpha_f = float(physical.facet_alpha(math.radians(0.25)))
     assert alpha_f == pytest.approx(0.00524, rel=0.01)
     share = float(sparkle.coverage(1, 0, 1.0, 1.0, 1.0)) * (sparkle.facet_edge(0.2e-3) / 1e-3) ** 2
     pixel = share * float(sparkle.facet_radiance(math.cos(math.radians(40.0)), alpha_f))

@@ -110,9 +110,3 @@ def facet_radiance(cos_vh, alpha_f, n=physical.ICE_IOR, irradiance=1.0) -> np.nd
     ``irradiance`` (W/m^2) narrower than the lobe."""
     cos_vh = np.asarray(cos_vh, dtype=np.float64)
     return physical.fresnel(cos_vh, n) * irradiance / (4.0 * np.pi * alpha_f * alpha_f * cos_vh)
-
-
-def sun_sparkle_alpha(glint_angle) -> np.ndarray:
-    """Beckmann alpha of a facet's own lobe: its flatness ``glint_angle`` (rad, half width at
-    half maximum; core.physical.facet_alpha)."""
-    return physical.facet_alpha(glint_angle)
